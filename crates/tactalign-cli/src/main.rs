@@ -14,7 +14,9 @@ use tactalign_data::preprocess::SignalConfig;
 use tactalign_data::recording::Embodiment;
 use tactalign_data::sample::sample_dataset;
 use tactalign_data::summary::summarize;
-use tactalign_sim::synth::{MANIFEST, Preset, SynthConfig, synth};
+use tactalign_models::encoder::{Encoder, EncoderConfig, resume_spec, train_encoder};
+use tactalign_models::{Backend, device};
+use tactalign_sim::synth::{MANIFEST, Manifest, Preset, SynthConfig, synth};
 
 /// TactAlign: tactile human-to-robot policy transfer.
 #[derive(Debug, Parser)]
@@ -74,6 +76,144 @@ enum Command {
         #[arg(long)]
         overwrite: bool,
     },
+    /// Train one embodiment's tactile encoder (JEPA with an EMA target, plus a
+    /// reconstruction decoder) on its play and alignment recordings. Writes
+    /// `OUT/checkpoints/<step>/{pretrained_model,training_state}`, `OUT/checkpoints/last`
+    /// and `OUT/metrics.jsonl`.
+    TrainEncoder {
+        /// Whose encoder: `human` (glove) or `robot` (skin).
+        #[arg(long)]
+        embodiment: Embodiment,
+        /// A benchmark directory (with `manifest.json`): its `play` and `alignment`
+        /// recordings of the embodiment are used.
+        #[arg(long, conflicts_with = "dataset")]
+        data: Option<PathBuf>,
+        /// Recordings to train on instead of `--data` (repeat the flag).
+        #[arg(long)]
+        dataset: Vec<PathBuf>,
+        /// Run directory for checkpoints and metrics.
+        #[arg(long)]
+        out: PathBuf,
+        /// Model and training size: `tiny`, `default` or `paper`.
+        #[arg(long, default_value = "default")]
+        preset: Preset,
+        /// Override the preset's number of optimizer steps.
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Seed of initialisation, batches and masks.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Continue the run in `--out` from its last checkpoint, with the config and
+        /// recordings stored there (other flags are ignored).
+        #[arg(long)]
+        resume: bool,
+        /// `cpu` (burn's Flex backend) or `cuda` (needs a build with `--features cuda`).
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
+    /// Encode a recording with a trained encoder: one latent per fingertip per
+    /// frame, written as safetensors (`latents`, `episode_index`, `frame_index`,
+    /// `fingertip`).
+    Encode {
+        /// Encoder: a run directory, a checkpoint directory or a `pretrained_model` directory.
+        #[arg(long)]
+        encoder: PathBuf,
+        /// The recording (LeRobot v3.0 dataset directory).
+        #[arg(long)]
+        dataset: PathBuf,
+        /// Output file (`.safetensors`).
+        #[arg(long)]
+        out: PathBuf,
+        /// `cpu` or `cuda`.
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
+}
+
+/// The `play` and `alignment` recordings of `embodiment` in a benchmark directory.
+fn encoder_recordings(dir: &Path, embodiment: Embodiment) -> anyhow::Result<Vec<PathBuf>> {
+    let path = dir.join(MANIFEST);
+    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let manifest: Manifest = serde_json::from_str(&text).with_context(|| format!("invalid {}", path.display()))?;
+    let paths: Vec<PathBuf> = manifest
+        .datasets
+        .iter()
+        .filter(|d| d.embodiment == embodiment && (d.role == "play" || d.role == "alignment"))
+        .map(|d| dir.join(&d.path))
+        .collect();
+    anyhow::ensure!(!paths.is_empty(), "{} lists no play or alignment recordings of the {embodiment}", path.display());
+    Ok(paths)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn train_encoder_command(
+    w: &mut impl Write,
+    embodiment: Embodiment,
+    data: Option<PathBuf>,
+    dataset: Vec<PathBuf>,
+    out: &Path,
+    preset: Preset,
+    steps: Option<usize>,
+    seed: u64,
+    resume: bool,
+    backend: Backend,
+) -> anyhow::Result<()> {
+    let (datasets, cfg) = if resume {
+        let spec = resume_spec(out).with_context(|| format!("cannot resume {}", out.display()))?;
+        (spec.datasets, spec.encoder)
+    } else {
+        let datasets = match data {
+            Some(dir) => encoder_recordings(&dir, embodiment)?,
+            None => dataset,
+        };
+        anyhow::ensure!(!datasets.is_empty(), "give the recordings with --data DIR or --dataset DIR");
+        let mut cfg = EncoderConfig::preset(preset);
+        cfg.train.seed = seed;
+        if let Some(steps) = steps {
+            cfg.train.steps = steps;
+            cfg.train.warmup_steps = cfg.train.warmup_steps.min(steps / 10);
+        }
+        (datasets, cfg)
+    };
+    let started = std::time::Instant::now();
+    let encoder = train_encoder(&datasets, &cfg, out, resume, &device(backend)?)
+        .with_context(|| format!("cannot train the encoder in {}", out.display()))?;
+    anyhow::ensure!(
+        encoder.spec.embodiment == embodiment,
+        "the recordings are of the {}, not the {embodiment}",
+        encoder.spec.embodiment
+    );
+    writeln!(
+        w,
+        "trained the {} encoder ({} steps, d = {}) in {:.1} s",
+        encoder.spec.embodiment,
+        cfg.train.steps,
+        encoder.latent_dim(),
+        started.elapsed().as_secs_f64()
+    )?;
+    writeln!(w, "checkpoint: {}", out.join("checkpoints/last/pretrained_model").display())?;
+    writeln!(w, "metrics:    {}", out.join("metrics.jsonl").display())?;
+    Ok(())
+}
+
+fn encode_command(
+    w: &mut impl Write,
+    encoder: &Path,
+    dataset: &Path,
+    out: &Path,
+    backend: Backend,
+) -> anyhow::Result<()> {
+    let model = Encoder::load(encoder, &device(backend)?)
+        .with_context(|| format!("cannot load the encoder {}", encoder.display()))?;
+    let data = read_dataset(dataset).with_context(|| format!("cannot read dataset {}", dataset.display()))?;
+    let mut latents = model.encode_dataset(&data, dataset)?;
+    latents.metadata.insert("encoder".into(), encoder.display().to_string());
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).with_context(|| format!("cannot create {}", parent.display()))?;
+    }
+    latents.save(out).with_context(|| format!("cannot write {}", out.display()))?;
+    writeln!(w, "wrote {} latents (d = {}) to {}", latents.len(), latents.dim, out.display())?;
+    Ok(())
 }
 
 fn print_summary(w: &mut impl Write, dir: &Path, json: bool) -> anyhow::Result<()> {
@@ -141,6 +281,10 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
                 .with_context(|| format!("cannot write dataset {}", out.display()))?;
             print_summary(w, &out, false)
         }
+        Command::TrainEncoder { embodiment, data, dataset, out, preset, steps, seed, resume, device } => {
+            train_encoder_command(w, embodiment, data, dataset, &out, preset, steps, seed, resume, device)
+        }
+        Command::Encode { encoder, dataset, out, device } => encode_command(w, &encoder, &dataset, &out, device),
     }
 }
 

@@ -13,8 +13,10 @@ pub mod error;
 pub mod lerobot;
 pub mod linalg;
 pub mod preprocess;
+pub mod preset;
 pub mod recording;
 pub mod sample;
 pub mod summary;
 
 pub use error::{DataError, Location, Result};
+pub use preset::Preset;

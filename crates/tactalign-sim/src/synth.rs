@@ -66,29 +66,7 @@ pub enum SynthError {
     },
 }
 
-/// Named sizes of the benchmark.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Preset {
-    /// Seconds, for tests.
-    Tiny,
-    /// The demo: minutes on a laptop.
-    Default,
-    /// The paper's counts.
-    Paper,
-}
-
-impl std::str::FromStr for Preset {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "tiny" => Ok(Preset::Tiny),
-            "default" => Ok(Preset::Default),
-            "paper" => Ok(Preset::Paper),
-            other => Err(format!("unknown preset {other:?}, expected tiny, default or paper")),
-        }
-    }
-}
+pub use tactalign_data::Preset;
 
 /// How many of everything to generate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -1,0 +1,202 @@
+//! Checkpoints on disk (SPEC 3 "Models"), laid out like LeRobot's:
+//!
+//! ```text
+//! <run>/
+//!   metrics.jsonl
+//!   checkpoints/
+//!     000500/
+//!       pretrained_model/     what inference needs
+//!         config.json         the model's resolved config
+//!         model.safetensors   weights, stable tensor names (`context.blocks.layers.0.mha.query.weight`)
+//!         ...                 the model's own files (normalisation statistics)
+//!       training_state/       what resuming needs
+//!         training_step.json  {"step": 500}
+//!         model_state.bpk     the weights with burn's parameter ids (optimizer state is keyed by them)
+//!         optimizer_state.bpk AdamW moments (burn's burnpack format, no pickle)
+//!     last -> 000500
+//! ```
+//!
+//! A checkpoint is written into a hidden sibling directory and renamed into place,
+//! and `last` is replaced by renaming a fresh link over it, so a run killed at any
+//! moment leaves the previous checkpoint intact.
+
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::optim::ModuleOptimizer;
+use burn::store::{ModuleRecord, ModuleSnapshot, SafetensorsStore};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{ModelError, Result};
+use crate::fs::{create_dir, read_json, write_atomic, write_json};
+
+/// `<run>/checkpoints`.
+pub const CHECKPOINTS_DIR: &str = "checkpoints";
+/// The link to the newest checkpoint.
+pub const LAST_LINK: &str = "last";
+/// What inference needs.
+pub const PRETRAINED_DIR: &str = "pretrained_model";
+/// What resuming needs.
+pub const TRAINING_STATE_DIR: &str = "training_state";
+/// The model's resolved config.
+pub const CONFIG_FILE: &str = "config.json";
+/// The weights.
+pub const WEIGHTS_FILE: &str = "model.safetensors";
+/// Completed optimizer steps.
+pub const STEP_FILE: &str = "training_step.json";
+/// Weights with parameter ids.
+pub const MODEL_STATE_FILE: &str = "model_state.bpk";
+/// Optimizer moments.
+pub const OPTIMIZER_FILE: &str = "optimizer_state.bpk";
+/// Training and validation metrics, one JSON object per line.
+pub const METRICS_FILE: &str = "metrics.jsonl";
+
+#[derive(Debug, Serialize, Deserialize)]
+struct TrainingStep {
+    step: usize,
+}
+
+/// `<run>/checkpoints/<step, six digits>`.
+pub fn checkpoint_dir(run: &Path, step: usize) -> PathBuf {
+    run.join(CHECKPOINTS_DIR).join(format!("{step:06}"))
+}
+
+/// The newest checkpoint of a run (`checkpoints/last`) and its step, if any.
+pub fn last_checkpoint(run: &Path) -> Result<Option<(usize, PathBuf)>> {
+    let link = run.join(CHECKPOINTS_DIR).join(LAST_LINK);
+    if std::fs::symlink_metadata(&link).is_err() {
+        return Ok(None);
+    }
+    let target = std::fs::read_link(&link).map_err(ModelError::io("reading link", &link))?;
+    let dir = run.join(CHECKPOINTS_DIR).join(target);
+    let step: TrainingStep = read_json(&dir.join(TRAINING_STATE_DIR).join(STEP_FILE))?;
+    Ok(Some((step.step, dir)))
+}
+
+/// The `pretrained_model` directory that `path` names: a run directory (its last
+/// checkpoint), a checkpoint directory, or the `pretrained_model` directory itself.
+pub fn resolve_pretrained(path: &Path) -> Result<PathBuf> {
+    if path.join(CONFIG_FILE).is_file() {
+        return Ok(path.to_path_buf());
+    }
+    if path.join(PRETRAINED_DIR).join(CONFIG_FILE).is_file() {
+        return Ok(path.join(PRETRAINED_DIR));
+    }
+    match last_checkpoint(path)? {
+        Some((_, dir)) => Ok(dir.join(PRETRAINED_DIR)),
+        None => Err(ModelError::Input {
+            reason: format!(
+                "no model here: expected {CONFIG_FILE}, {PRETRAINED_DIR}/{CONFIG_FILE} or {CHECKPOINTS_DIR}/{LAST_LINK}"
+            ),
+            path: path.into(),
+        }),
+    }
+}
+
+/// The weights of `model` as safetensors bytes, tensors named by module path.
+/// The header holds one metadata entry, so that the same weights give the same
+/// bytes (burn's default entries sit in a hash map of random order).
+pub fn weights_bytes<M: Module>(model: &M, path: &Path) -> Result<Vec<u8>> {
+    let mut store = SafetensorsStore::from_bytes(None).clear_metadata().metadata("producer", "tactalign");
+    model.save_into(&mut store).map_err(|e| record_err(e, path))?;
+    store.get_bytes().map_err(|e| record_err(e, path))
+}
+
+/// Writes the weights of `model` to `path` as safetensors, atomically.
+pub fn save_weights<M: Module>(model: &M, path: &Path) -> Result<()> {
+    write_atomic(path, &weights_bytes(model, path)?)
+}
+
+/// Loads safetensors weights from `path` into `model`; every parameter must be
+/// present with its shape.
+pub fn load_weights<M: Module>(mut model: M, path: &Path) -> Result<M> {
+    let bytes = std::fs::read(path).map_err(ModelError::io("reading", path))?;
+    let mut store = SafetensorsStore::from_bytes(Some(bytes));
+    model.load_from(&mut store).map_err(|e| record_err(e, path))?;
+    Ok(model)
+}
+
+/// Files of `pretrained_model/` besides the weights: the config and the model's
+/// own files (for example normalisation statistics), by file name.
+#[derive(Debug, Clone, Default)]
+pub struct Artifacts {
+    /// `config.json`.
+    pub config: serde_json::Value,
+    /// Other files, `(file name, bytes)`.
+    pub files: Vec<(String, Vec<u8>)>,
+}
+
+/// Writes the checkpoint of `step` completed steps and points `last` at it.
+pub fn save_checkpoint<M: Module>(
+    run: &Path,
+    step: usize,
+    model: &M,
+    optimizer: &ModuleOptimizer,
+    artifacts: &Artifacts,
+) -> Result<PathBuf> {
+    let final_dir = checkpoint_dir(run, step);
+    let parent = run.join(CHECKPOINTS_DIR);
+    let name = format!("{step:06}");
+    let tmp = parent.join(format!(".{name}.partial"));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(ModelError::io("removing", &tmp))?;
+    }
+    let pretrained = tmp.join(PRETRAINED_DIR);
+    let state = tmp.join(TRAINING_STATE_DIR);
+    create_dir(&pretrained)?;
+    create_dir(&state)?;
+
+    write_json(&pretrained.join(CONFIG_FILE), &artifacts.config)?;
+    save_weights(model, &pretrained.join(WEIGHTS_FILE))?;
+    for (file, bytes) in &artifacts.files {
+        write_atomic(&pretrained.join(file), bytes)?;
+    }
+    let model_state = state.join(MODEL_STATE_FILE);
+    let bytes = model.clone().into_record().into_bytes().map_err(|e| record_err(e, &model_state))?;
+    write_atomic(&model_state, &bytes)?;
+    let optim_state = state.join(OPTIMIZER_FILE);
+    let bytes = optimizer.into_bytes().map_err(|e| record_err(e, &optim_state))?;
+    write_atomic(&optim_state, &bytes)?;
+    write_json(&state.join(STEP_FILE), &TrainingStep { step })?;
+
+    if final_dir.exists() {
+        std::fs::remove_dir_all(&final_dir).map_err(ModelError::io("removing", &final_dir))?;
+    }
+    std::fs::rename(&tmp, &final_dir).map_err(ModelError::io("renaming", &final_dir))?;
+    point_last_at(&parent, &name)?;
+    Ok(final_dir)
+}
+
+/// Restores the weights (with their parameter ids) and the optimizer state of a
+/// checkpoint written by [`save_checkpoint`].
+pub fn load_training_state<M: Module>(
+    dir: &Path,
+    model: M,
+    optimizer: ModuleOptimizer,
+) -> Result<(M, ModuleOptimizer)> {
+    let state = dir.join(TRAINING_STATE_DIR);
+    let path = state.join(MODEL_STATE_FILE);
+    let record = ModuleRecord::load(&path).map_err(|e| record_err(e, &path))?;
+    let model = model.try_load_record(record).map_err(|e| record_err(e, &path))?;
+    let path = state.join(OPTIMIZER_FILE);
+    let optimizer = optimizer.load(&path).map_err(|e| record_err(e, &path))?;
+    Ok((model, optimizer))
+}
+
+#[cfg(unix)]
+fn point_last_at(parent: &Path, name: &str) -> Result<()> {
+    let tmp = parent.join(format!(".{LAST_LINK}.tmp-{}", std::process::id()));
+    let _ = std::fs::remove_file(&tmp);
+    std::os::unix::fs::symlink(name, &tmp).map_err(ModelError::io("creating link", &tmp))?;
+    let link = parent.join(LAST_LINK);
+    std::fs::rename(&tmp, &link).map_err(ModelError::io("renaming", &link))
+}
+
+#[cfg(not(unix))]
+fn point_last_at(_parent: &Path, _name: &str) -> Result<()> {
+    compile_error!("checkpoint links need a unix file system");
+}
+
+fn record_err(err: impl std::fmt::Display, path: &Path) -> ModelError {
+    ModelError::Record { reason: err.to_string(), path: path.into() }
+}

@@ -1,0 +1,216 @@
+//! Tactile self-supervised encoders, one per embodiment (SPEC 1.3; paper Sec.
+//! "Tactile Self-supervised Learning").
+//!
+//! - [`tokens`]: window to tokens (taxels for the skin, frame x axis for the glove);
+//! - [`model`]: transformer and cross-attention pooling to the latent `d`;
+//! - [`jepa`]: the self-supervised objective (masked latent prediction with an EMA
+//!   target, plus reconstruction);
+//! - [`data`]: training windows and their normalisation.
+//!
+//! Stages: [`train_encoder`] (recordings in, checkpoints out) and
+//! [`Encoder::encode_dataset`] (a recording in, [`Latents`] out).
+
+mod config;
+pub mod data;
+pub mod jepa;
+pub mod model;
+pub mod tokens;
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::tensor::{Device, Tensor, TensorData};
+pub use config::EncoderConfig;
+use serde::{Deserialize, Serialize};
+use tactalign_data::preprocess::{SignalConfig, Windows, process_episode};
+use tactalign_data::recording::{Dataset, Embodiment, Finger};
+
+use crate::checkpoint::{self, Artifacts, CONFIG_FILE, WEIGHTS_FILE};
+use crate::encoder::data::{NORMALIZATION_FILE, WindowNorm, layout_of, read_recordings, split_windows, window_set};
+use crate::encoder::jepa::Jepa;
+use crate::encoder::model::TactileEncoder;
+use crate::encoder::tokens::TokenLayout;
+use crate::error::{ModelError, Result};
+use crate::fs::read_json;
+use crate::latents::Latents;
+use crate::train::fit;
+
+/// Windows per forward pass when encoding.
+const ENCODE_BATCH: usize = 1024;
+
+/// An encoder checkpoint's `config.json`: the config and everything needed to
+/// apply the encoder to new recordings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EncoderSpec {
+    /// Whose sensor it encodes.
+    pub embodiment: Embodiment,
+    /// Fingertips, in the sensor's order.
+    pub fingers: Vec<Finger>,
+    /// Window shape and taxel positions.
+    pub layout: TokenLayout,
+    /// Post-processing applied before windowing.
+    pub signal: SignalConfig,
+    /// The recordings it was trained on, as given.
+    pub datasets: Vec<PathBuf>,
+    /// Model and training config.
+    pub encoder: EncoderConfig,
+}
+
+/// Trains the encoder of the embodiment recorded in `datasets` (play and
+/// alignment recordings of one embodiment), writing checkpoints under `run`.
+/// With `resume`, continues the run from its last checkpoint; the config must
+/// then be the checkpoint's (see [`resume_spec`]).
+pub fn train_encoder(
+    datasets: &[PathBuf],
+    cfg: &EncoderConfig,
+    run: &Path,
+    resume: bool,
+    device: &Device,
+) -> Result<Encoder> {
+    cfg.validate()?;
+    let rec = read_recordings(datasets)?;
+    let signal = SignalConfig::default();
+    let (train, valid) = split_windows(&rec, &signal, cfg.stride_secs, cfg.valid_share);
+    if train.is_empty() {
+        return Err(ModelError::Input {
+            reason: "no training windows in these recordings".into(),
+            path: datasets.first().cloned().unwrap_or_default(),
+        });
+    }
+    let norm = WindowNorm::fit(&train);
+    let fingers = rec.datasets.first().map(|(_, d)| d.spec().sensor.fingers.clone()).unwrap_or_default();
+    let spec = EncoderSpec {
+        embodiment: rec.embodiment,
+        fingers,
+        layout: rec.layout.clone(),
+        signal,
+        datasets: datasets.to_vec(),
+        encoder: cfg.clone(),
+    };
+    if resume {
+        let saved = resume_spec(run)?;
+        if saved != spec {
+            return Err(ModelError::Input {
+                reason: "the recordings or config differ from the checkpoint's config.json; resume with those".into(),
+                path: run.into(),
+            });
+        }
+    }
+    let artifacts = Artifacts {
+        config: serde_json::to_value(&spec).map_err(|source| ModelError::Json { source, path: run.into() })?,
+        files: vec![(
+            NORMALIZATION_FILE.into(),
+            serde_json::to_vec_pretty(&norm).map_err(|source| ModelError::Json { source, path: run.into() })?,
+        )],
+    };
+    let device = device.clone().autodiff();
+    device.seed(cfg.train.seed);
+    let model = Jepa::new(cfg, &rec.layout, &device);
+    let valid = (!valid.is_empty()).then(|| window_set(&valid, &norm));
+    let model = fit(model, &window_set(&train, &norm), valid.as_ref(), &artifacts, &cfg.train, run, resume)?;
+    Ok(Encoder { spec, norm, model: model.online.valid(), device: device.inner() })
+}
+
+/// The spec in the last checkpoint of `run`, to resume it with.
+pub fn resume_spec(run: &Path) -> Result<EncoderSpec> {
+    let Some((_, dir)) = checkpoint::last_checkpoint(run)? else {
+        return Err(ModelError::Input { reason: "nothing to resume: no checkpoints/last".into(), path: run.into() });
+    };
+    read_json(&dir.join(checkpoint::PRETRAINED_DIR).join(CONFIG_FILE))
+}
+
+/// A trained encoder, ready for inference.
+#[derive(Debug)]
+pub struct Encoder {
+    /// What it encodes and how it was trained.
+    pub spec: EncoderSpec,
+    /// Window normalisation.
+    pub norm: WindowNorm,
+    model: TactileEncoder,
+    device: Device,
+}
+
+impl Encoder {
+    /// Loads the encoder that `path` names: a run directory (its last checkpoint), a
+    /// checkpoint directory or a `pretrained_model` directory.
+    pub fn load(path: &Path, device: &Device) -> Result<Self> {
+        let dir = checkpoint::resolve_pretrained(path)?;
+        let spec: EncoderSpec = read_json(&dir.join(CONFIG_FILE))?;
+        spec.encoder.validate()?;
+        let norm: WindowNorm = read_json(&dir.join(NORMALIZATION_FILE))?;
+        if norm.mean.len() != spec.layout.taxels * 3 || norm.std.len() != norm.mean.len() {
+            return Err(ModelError::Input {
+                reason: format!(
+                    "mean/std have {}/{} channels, expected {}",
+                    norm.mean.len(),
+                    norm.std.len(),
+                    spec.layout.taxels * 3
+                ),
+                path: dir.join(NORMALIZATION_FILE),
+            });
+        }
+        let model = Jepa::new(&spec.encoder, &spec.layout, device);
+        let model = checkpoint::load_weights(model, &dir.join(WEIGHTS_FILE))?;
+        Ok(Self { spec, norm, model: model.online, device: device.clone() })
+    }
+
+    /// `d`.
+    pub fn latent_dim(&self) -> usize {
+        self.spec.encoder.latent_dim
+    }
+
+    /// The encoder network (inference copy).
+    pub fn network(&self) -> &TactileEncoder {
+        &self.model
+    }
+
+    /// Latents of post-processed windows, `(N, d)` row-major.
+    pub fn encode_windows(&self, windows: &Windows) -> Vec<f32> {
+        let width = windows.frames * windows.per_finger;
+        let mut out = Vec::with_capacity(windows.len() * self.latent_dim());
+        for chunk in windows.values.chunks(ENCODE_BATCH * width.max(1)) {
+            let mut values = chunk.to_vec();
+            self.norm.apply(&mut values);
+            let rows = values.len() / width.max(1);
+            let x = Tensor::<2>::from_data(TensorData::new(values, [rows, width]), &self.device);
+            let latent = self.model.forward(x).into_data();
+            out.extend(latent.iter::<f32>());
+        }
+        out
+    }
+
+    /// Latents of every fingertip at every frame of `dataset` (read from `path`).
+    pub fn encode_dataset(&self, dataset: &Dataset, path: &Path) -> Result<Latents> {
+        let spec = dataset.spec();
+        let layout = layout_of(spec);
+        if spec.embodiment != self.spec.embodiment || layout != self.spec.layout {
+            return Err(ModelError::Input {
+                reason: format!(
+                    "meta/info.json: tactalign sensor of a {} dataset with {} taxels at {} fps does not match the {} encoder's ({} taxels, {} frames per window)",
+                    spec.embodiment.name(),
+                    layout.taxels,
+                    spec.fps,
+                    self.spec.embodiment.name(),
+                    self.spec.layout.taxels,
+                    self.spec.layout.frames
+                ),
+                path: path.into(),
+            });
+        }
+        let mut windows = Windows::new(layout.frames, layout.taxels * 3);
+        for (e, episode) in dataset.episodes().iter().enumerate() {
+            let processed = process_episode(spec, episode, &self.spec.signal);
+            windows.push_episode(e as u32, &processed.tactile, 1);
+        }
+        let values = self.encode_windows(&windows);
+        let fingers: Vec<&str> = spec.sensor.fingers.iter().map(|f| f.name()).collect();
+        let metadata = HashMap::from([
+            ("embodiment".to_string(), spec.embodiment.name().to_string()),
+            ("fingers".to_string(), fingers.join(",")),
+            ("dataset".to_string(), path.display().to_string()),
+        ]);
+        Ok(Latents { dim: self.latent_dim(), values, index: windows.index, metadata })
+    }
+}

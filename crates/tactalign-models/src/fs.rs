@@ -1,0 +1,41 @@
+//! Atomic file writes and JSON files: what is on disk is either the old file or the
+//! whole new one, never half of either.
+
+use std::io::Write;
+use std::path::Path;
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::error::{ModelError, Result};
+
+/// Writes `bytes` to `path` through a hidden sibling that is synced and renamed
+/// over it.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let mut file = std::fs::File::create(&tmp).map_err(ModelError::io("creating file", &tmp))?;
+    file.write_all(bytes).map_err(ModelError::io("writing", &tmp))?;
+    file.sync_all().map_err(ModelError::io("syncing", &tmp))?;
+    drop(file);
+    std::fs::rename(&tmp, path).map_err(ModelError::io("renaming", path))
+}
+
+/// Writes `value` as pretty JSON to `path`, atomically.
+pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+    let mut text =
+        serde_json::to_string_pretty(value).map_err(|source| ModelError::Json { source, path: path.into() })?;
+    text.push('\n');
+    write_atomic(path, text.as_bytes())
+}
+
+/// Reads a JSON file into `T`.
+pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(ModelError::io("reading", path))?;
+    serde_json::from_str(&text).map_err(|source| ModelError::Json { source, path: path.into() })
+}
+
+/// Creates `dir` and its parents.
+pub fn create_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(ModelError::io("creating directory", dir))
+}
