@@ -15,6 +15,8 @@ use tactalign_data::recording::Embodiment;
 use tactalign_data::sample::sample_dataset;
 use tactalign_data::summary::summarize;
 use tactalign_models::encoder::{Encoder, EncoderConfig, resume_spec, train_encoder};
+use tactalign_models::eval::encoder::{EncoderEvalConfig, evaluate_encoder};
+use tactalign_models::probe::ProbeConfig;
 use tactalign_models::{Backend, device};
 use tactalign_sim::synth::{MANIFEST, Manifest, Preset, SynthConfig, synth};
 
@@ -128,6 +130,30 @@ enum Command {
         #[arg(long, default_value = "cpu")]
         device: Backend,
     },
+    /// Does the latent carry touch? On a held-out force-labelled recording: the
+    /// decoder's reconstruction error, and a small probe recovering force and
+    /// contact from the latent versus from the raw window. Writes
+    /// `REPORT/encoder_<embodiment>.{json,md}` and the training curves as PNG.
+    EvalEncoder {
+        /// Encoder run directory (its `metrics.jsonl` is plotted; probes are trained under `ENCODER/probes`).
+        #[arg(long)]
+        encoder: PathBuf,
+        /// Held-out recording with force labels (the benchmark's `force_<embodiment>`).
+        #[arg(long)]
+        dataset: PathBuf,
+        /// Report directory [default: `report` beside the encoder run].
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Probe size: `tiny`, `default` or `paper`.
+        #[arg(long, default_value = "default")]
+        preset: Preset,
+        /// Seeded probe runs per input.
+        #[arg(long, default_value_t = 5)]
+        seeds: usize,
+        /// `cpu` or `cuda`.
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
 }
 
 /// The `play` and `alignment` recordings of `embodiment` in a benchmark directory.
@@ -216,6 +242,36 @@ fn encode_command(
     Ok(())
 }
 
+fn eval_encoder_command(
+    w: &mut impl Write,
+    encoder: &Path,
+    dataset: &Path,
+    report: Option<PathBuf>,
+    preset: Preset,
+    seeds: usize,
+    backend: Backend,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(seeds > 0, "--seeds must be at least 1");
+    let model = Encoder::load(encoder, &device(backend)?)
+        .with_context(|| format!("cannot load the encoder {}", encoder.display()))?;
+    let data = read_dataset(dataset).with_context(|| format!("cannot read dataset {}", dataset.display()))?;
+    let cfg = EncoderEvalConfig { probe: ProbeConfig::preset(preset), seeds, test_share: 0.2 };
+    let result = evaluate_encoder(&model, &data, dataset, &cfg, &encoder.join("probes"))?;
+    let report_dir = report.unwrap_or_else(|| encoder.parent().unwrap_or(Path::new(".")).join("report"));
+    let md = tactalign_report::encoder::encoder_report(&report_dir, &result, &encoder.join("metrics.jsonl"))?;
+    writeln!(w, "reconstruction: {:.1} % of the variance explained", 100.0 * result.recon_explained)?;
+    for p in &result.probes {
+        let [x, y, z] = p.force_l1.mean;
+        writeln!(
+            w,
+            "probe on {:<10} ({:>4}-d): force L1 {x:.3} / {y:.3} / {z:.3} N, contact accuracy {:.3}",
+            p.input, p.dim, p.contact_accuracy.mean
+        )?;
+    }
+    writeln!(w, "report: {}", md.display())?;
+    Ok(())
+}
+
 fn print_summary(w: &mut impl Write, dir: &Path, json: bool) -> anyhow::Result<()> {
     let dataset = read_dataset(dir).with_context(|| format!("cannot read dataset {}", dir.display()))?;
     let summary = summarize(&dataset, &SignalConfig::default());
@@ -285,6 +341,9 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             train_encoder_command(w, embodiment, data, dataset, &out, preset, steps, seed, resume, device)
         }
         Command::Encode { encoder, dataset, out, device } => encode_command(w, &encoder, &dataset, &out, device),
+        Command::EvalEncoder { encoder, dataset, report, preset, seeds, device } => {
+            eval_encoder_command(w, &encoder, &dataset, report, preset, seeds, device)
+        }
     }
 }
 

@@ -91,6 +91,16 @@ fn killed_run_resumes_to_the_same_weights_and_encodes() {
         .unwrap();
     assert!(printed.contains(&format!("wrote {} latents (d = 16)", 4 * frames)), "{printed}");
 
+    // Does the latent carry touch: the report lands beside the run.
+    ok(&["eval-encoder", "--encoder", "full", "--dataset", "bench/force_robot", "--preset", "tiny", "--seeds", "1"], cwd);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cwd.join("report/encoder_robot.json")).unwrap()).unwrap();
+    assert_eq!(report["probes"].as_array().unwrap().len(), 2);
+    assert_eq!(report["probes"][0]["input"], "latent");
+    assert!(report["probes"][1]["force_l1"]["mean"][2].as_f64().unwrap().is_finite());
+    assert!(cwd.join("report/encoder_robot_training.png").is_file());
+    assert!(std::fs::read_to_string(cwd.join("report/encoder_robot.md")).unwrap().contains("| latent | 16 |"));
+
     // A glove recording does not fit the robot encoder: the error names the file.
     let out =
         tactalign(&["encode", "--encoder", "full", "--dataset", "bench/force_human", "--out", "x.safetensors"], cwd);

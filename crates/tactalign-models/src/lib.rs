@@ -9,8 +9,10 @@
 pub mod checkpoint;
 pub mod encoder;
 pub mod error;
+pub mod eval;
 pub mod fs;
 pub mod latents;
+pub mod probe;
 pub mod train;
 
 pub use error::{ModelError, Result};

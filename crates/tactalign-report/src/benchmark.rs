@@ -10,7 +10,7 @@
 //! summed per axis over its taxels, and its norm) and applies it unchanged to the
 //! glove's frames.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::Serialize;
 use tactalign_data::lerobot::read_dataset;
@@ -19,29 +19,8 @@ use tactalign_data::preprocess::{ProcessedEpisode, SignalConfig, process_episode
 use tactalign_data::recording::{Dataset, Embodiment};
 use tactalign_sim::synth::Manifest;
 
+pub use crate::ReportError;
 use crate::plot::{HUMAN, HistPanel, ROBOT, Series, TimePanel, histograms, spans, timeseries};
-
-/// What can go wrong writing the report.
-#[derive(Debug, thiserror::Error)]
-pub enum ReportError {
-    /// A dataset could not be read.
-    #[error(transparent)]
-    Data(#[from] tactalign_data::DataError),
-    /// A plot could not be drawn.
-    #[error(transparent)]
-    Plot(#[from] crate::plot::PlotError),
-    /// A file could not be written.
-    #[error("cannot write {}: {source}", path.display())]
-    Io {
-        /// The error.
-        source: std::io::Error,
-        /// The file.
-        path: PathBuf,
-    },
-    /// The manifest lacks a dataset the report needs.
-    #[error("the manifest lists no {0} dataset")]
-    Missing(String),
-}
 
 /// Per-axis L1 error, newtons.
 #[derive(Debug, Clone, Serialize)]
@@ -242,6 +221,7 @@ pub fn benchmark_report(out: &Path, manifest: &Manifest) -> Result<BenchmarkRepo
         let color = if embodiment == Embodiment::Human { HUMAN } else { ROBOT };
         let task = &episode.meta().task;
         panels.push(TimePanel {
+            x_label: "time [s]".into(),
             title: format!("{embodiment} {task} on {}: index fingertip (contact shaded)", episode.meta().object),
             y_label: "position [m]".into(),
             t: t.clone(),
@@ -253,6 +233,7 @@ pub fn benchmark_report(out: &Path, manifest: &Manifest) -> Result<BenchmarkRepo
             shaded: shaded.clone(),
         });
         panels.push(TimePanel {
+            x_label: "time [s]".into(),
             title: format!("{embodiment}: index fingertip tactile norm and object rotation"),
             y_label: "norm / threshold, rad".into(),
             t,

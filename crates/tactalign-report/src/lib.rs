@@ -2,6 +2,43 @@
 //!
 //! - [`plot`]: the plotting helpers every report uses.
 //! - [`benchmark`]: what `tactalign synth` writes about the data it generated.
+//! - [`encoder`]: what `tactalign eval-encoder` measures about a tactile encoder.
+
+use std::path::PathBuf;
 
 pub mod benchmark;
+pub mod encoder;
 pub mod plot;
+
+/// What can go wrong writing a report.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A dataset could not be read.
+    #[error(transparent)]
+    Data(#[from] tactalign_data::DataError),
+    /// A plot could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] plot::PlotError),
+    /// A file could not be written.
+    #[error("cannot write {}: {source}", path.display())]
+    Io {
+        /// The error.
+        source: std::io::Error,
+        /// The file.
+        path: PathBuf,
+    },
+    /// A model could not be loaded or evaluated.
+    #[error(transparent)]
+    Model(#[from] tactalign_models::ModelError),
+    /// JSON metrics that do not parse.
+    #[error("invalid JSON: {source} ({})", path.display())]
+    Json {
+        /// The error.
+        source: serde_json::Error,
+        /// The file.
+        path: PathBuf,
+    },
+    /// The manifest lacks a dataset the report needs.
+    #[error("the manifest lists no {0} dataset")]
+    Missing(String),
+}

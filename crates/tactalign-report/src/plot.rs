@@ -138,13 +138,15 @@ pub fn histograms(path: &Path, panels: &[HistPanel<'_>]) -> Result<(), PlotError
     root.present().map_err(|x| e(&x))
 }
 
-/// One time-series panel.
+/// One panel of lines over time (or training steps).
 pub struct TimePanel {
     /// Panel title.
     pub title: String,
+    /// X axis label (`time [s]`, `step`).
+    pub x_label: String,
     /// Y axis label.
     pub y_label: String,
-    /// Sample times, seconds.
+    /// Sample positions along x (times in seconds, steps).
     pub t: Vec<f32>,
     /// Lines: label, values (one per time), colour.
     pub lines: Vec<(String, Vec<f32>, RGBColor)>,
@@ -172,7 +174,12 @@ pub fn timeseries(path: &Path, panels: &[TimePanel]) -> Result<(), PlotError> {
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
             .map_err(|x| e(&x))?;
-        chart.configure_mesh().x_desc("time [s]").y_desc(panel.y_label.as_str()).draw().map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc(panel.x_label.as_str())
+            .y_desc(panel.y_label.as_str())
+            .draw()
+            .map_err(|x| e(&x))?;
         chart
             .draw_series(panel.shaded.iter().map(|&(a, b)| {
                 Rectangle::new([(a, lo - pad), (b, hi + pad)], RGBColor(255, 200, 80).mix(0.35).filled())

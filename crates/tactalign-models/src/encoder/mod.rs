@@ -110,7 +110,7 @@ pub fn train_encoder(
     let model = Jepa::new(cfg, &rec.layout, &device);
     let valid = (!valid.is_empty()).then(|| window_set(&valid, &norm));
     let model = fit(model, &window_set(&train, &norm), valid.as_ref(), &artifacts, &cfg.train, run, resume)?;
-    Ok(Encoder { spec, norm, model: model.online.valid(), device: device.inner() })
+    Ok(Encoder { spec, norm, model: model.valid(), device: device.inner() })
 }
 
 /// The spec in the last checkpoint of `run`, to resume it with.
@@ -128,7 +128,7 @@ pub struct Encoder {
     pub spec: EncoderSpec,
     /// Window normalisation.
     pub norm: WindowNorm,
-    model: TactileEncoder,
+    model: Jepa,
     device: Device,
 }
 
@@ -153,7 +153,7 @@ impl Encoder {
         }
         let model = Jepa::new(&spec.encoder, &spec.layout, device);
         let model = checkpoint::load_weights(model, &dir.join(WEIGHTS_FILE))?;
-        Ok(Self { spec, norm, model: model.online, device: device.clone() })
+        Ok(Self { spec, norm, model, device: device.clone() })
     }
 
     /// `d`.
@@ -163,7 +163,17 @@ impl Encoder {
 
     /// The encoder network (inference copy).
     pub fn network(&self) -> &TactileEncoder {
+        &self.model.online
+    }
+
+    /// The encoder with its self-supervised heads (the reconstruction decoder).
+    pub fn jepa(&self) -> &Jepa {
         &self.model
+    }
+
+    /// The device it runs on.
+    pub fn device(&self) -> &Device {
+        &self.device
     }
 
     /// Latents of post-processed windows, `(N, d)` row-major.
@@ -175,7 +185,7 @@ impl Encoder {
             self.norm.apply(&mut values);
             let rows = values.len() / width.max(1);
             let x = Tensor::<2>::from_data(TensorData::new(values, [rows, width]), &self.device);
-            let latent = self.model.forward(x).into_data();
+            let latent = self.model.online.forward(x).into_data();
             out.extend(latent.iter::<f32>());
         }
         out
