@@ -10,12 +10,16 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use tactalign_data::lerobot::{WriteOptions, read_dataset, write_dataset};
+use tactalign_data::pairs::PairConfig;
 use tactalign_data::preprocess::SignalConfig;
 use tactalign_data::recording::Embodiment;
 use tactalign_data::sample::sample_dataset;
 use tactalign_data::summary::summarize;
+use tactalign_models::align::flow::{Flow, FlowConfig, train_flow};
+use tactalign_models::align::pairs::{load_pairs, pair_recordings, save_pairs};
 use tactalign_models::encoder::{Encoder, EncoderConfig, resume_spec, train_encoder};
 use tactalign_models::eval::encoder::{EncoderEvalConfig, evaluate_encoder};
+use tactalign_models::latents::Latents;
 use tactalign_models::probe::ProbeConfig;
 use tactalign_models::{Backend, device};
 use tactalign_sim::synth::{MANIFEST, Manifest, Preset, SynthConfig, synth};
@@ -154,6 +158,75 @@ enum Command {
         #[arg(long, default_value = "cpu")]
         device: Backend,
     },
+    /// Pseudo-pairs between human and robot alignment recordings from hand–object
+    /// motion (SPEC 1.4): per-task pose normalisation, transition similarity, the N
+    /// nearest robot transitions under delta, the contact filter.
+    Pairs {
+        /// Human alignment recording (object pose known).
+        #[arg(long)]
+        human: PathBuf,
+        /// Robot alignment recording.
+        #[arg(long)]
+        robot: PathBuf,
+        /// Output pairs file (`.safetensors`).
+        #[arg(long)]
+        out: PathBuf,
+        /// Weight of the motion terms in the similarity.
+        #[arg(long, default_value_t = 1.0)]
+        lambda: f64,
+        /// Robot transitions kept per human transition.
+        #[arg(long, default_value_t = 3)]
+        n_nearest: usize,
+        /// Largest similarity kept.
+        #[arg(long, default_value_t = 2.0)]
+        delta: f64,
+    },
+    /// Train the rectified flow that carries glove latents into the robot's latent
+    /// space, on pseudo-pairs (SPEC 1.5).
+    TrainFlow {
+        /// Latents of the human alignment recording (`tactalign encode`).
+        #[arg(long)]
+        human_latents: PathBuf,
+        /// Latents of the robot alignment recording.
+        #[arg(long)]
+        robot_latents: PathBuf,
+        /// Pairs file (`tactalign pairs`).
+        #[arg(long)]
+        pairs: PathBuf,
+        /// Run directory for checkpoints and metrics.
+        #[arg(long)]
+        out: PathBuf,
+        /// Network and training size: `tiny`, `default` or `paper`.
+        #[arg(long, default_value = "default")]
+        preset: Preset,
+        /// Override the preset's number of optimizer steps.
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Seed of initialisation, batches and times.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Continue the run in `--out` from its last checkpoint.
+        #[arg(long)]
+        resume: bool,
+        /// `cpu` or `cuda`.
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
+    /// Carry glove latents into the robot latent space with a trained flow.
+    Align {
+        /// Flow: a run directory, a checkpoint directory or a `pretrained_model` directory.
+        #[arg(long)]
+        flow: PathBuf,
+        /// Glove latents (`tactalign encode`).
+        #[arg(long)]
+        latents: PathBuf,
+        /// Output latents file.
+        #[arg(long)]
+        out: PathBuf,
+        /// `cpu` or `cuda`.
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
 }
 
 /// The `play` and `alignment` recordings of `embodiment` in a benchmark directory.
@@ -272,6 +345,71 @@ fn eval_encoder_command(
     Ok(())
 }
 
+fn pairs_command(w: &mut impl Write, human: &Path, robot: &Path, out: &Path, cfg: PairConfig) -> anyhow::Result<()> {
+    let pairs = pair_recordings(human, robot, &cfg).context("cannot extract pseudo-pairs")?;
+    save_pairs(&pairs, &cfg, out).with_context(|| format!("cannot write {}", out.display()))?;
+    let c = pairs.counts;
+    writeln!(w, "human transitions        {:>9}", c.human_transitions)?;
+    writeln!(w, "robot transitions        {:>9}", c.robot_transitions)?;
+    writeln!(w, "  with a matching group  {:>9}", c.human_with_group)?;
+    writeln!(w, "pairs: {} nearest, S < {} {:>9}", cfg.n_nearest, cfg.delta, c.within_delta)?;
+    writeln!(w, "  contact-consistent     {:>9}", c.contact_consistent)?;
+    writeln!(w, "wrote {}", out.display())?;
+    Ok(())
+}
+
+fn read_latents(path: &Path) -> anyhow::Result<Latents> {
+    Latents::load(path).with_context(|| format!("cannot read latents {}", path.display()))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn train_flow_command(
+    w: &mut impl Write,
+    [human, robot, pairs_path]: [&Path; 3],
+    out: &Path,
+    preset: Preset,
+    steps: Option<usize>,
+    seed: u64,
+    resume: bool,
+    backend: Backend,
+) -> anyhow::Result<()> {
+    let (h, r) = (read_latents(human)?, read_latents(robot)?);
+    let pairs = load_pairs(pairs_path).with_context(|| format!("cannot read pairs {}", pairs_path.display()))?;
+    let mut cfg = FlowConfig::preset(preset);
+    cfg.train.seed = seed;
+    if let Some(steps) = steps {
+        cfg.train.steps = steps;
+        cfg.train.warmup_steps = cfg.train.warmup_steps.min(steps / 10);
+    }
+    let started = std::time::Instant::now();
+    let flow = train_flow(&h, &r, &pairs, [human, robot, pairs_path], &cfg, out, resume, &device(backend)?)
+        .with_context(|| format!("cannot train the flow in {}", out.display()))?;
+    writeln!(
+        w,
+        "trained the flow on {} pseudo-pairs ({} steps) in {:.1} s",
+        flow.spec.n_pairs,
+        cfg.train.steps,
+        started.elapsed().as_secs_f64()
+    )?;
+    writeln!(w, "checkpoint: {}", out.join("checkpoints/last/pretrained_model").display())?;
+    Ok(())
+}
+
+fn align_command(w: &mut impl Write, flow: &Path, latents: &Path, out: &Path, backend: Backend) -> anyhow::Result<()> {
+    let model =
+        Flow::load(flow, &device(backend)?).with_context(|| format!("cannot load the flow {}", flow.display()))?;
+    let aligned = model.align(&read_latents(latents)?, latents)?;
+    aligned.save(out).with_context(|| format!("cannot write {}", out.display()))?;
+    writeln!(
+        w,
+        "aligned {} latents ({} Euler steps) into {}",
+        aligned.len(),
+        model.spec.flow.euler_steps,
+        out.display()
+    )?;
+    Ok(())
+}
+
 fn print_summary(w: &mut impl Write, dir: &Path, json: bool) -> anyhow::Result<()> {
     let dataset = read_dataset(dir).with_context(|| format!("cannot read dataset {}", dir.display()))?;
     let summary = summarize(&dataset, &SignalConfig::default());
@@ -341,6 +479,13 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             train_encoder_command(w, embodiment, data, dataset, &out, preset, steps, seed, resume, device)
         }
         Command::Encode { encoder, dataset, out, device } => encode_command(w, &encoder, &dataset, &out, device),
+        Command::Pairs { human, robot, out, lambda, n_nearest, delta } => {
+            pairs_command(w, &human, &robot, &out, PairConfig { lambda, n_nearest, delta })
+        }
+        Command::TrainFlow { human_latents, robot_latents, pairs, out, preset, steps, seed, resume, device } => {
+            train_flow_command(w, [&human_latents, &robot_latents, &pairs], &out, preset, steps, seed, resume, device)
+        }
+        Command::Align { flow, latents, out, device } => align_command(w, &flow, &latents, &out, device),
         Command::EvalEncoder { encoder, dataset, report, preset, seeds, device } => {
             eval_encoder_command(w, &encoder, &dataset, report, preset, seeds, device)
         }

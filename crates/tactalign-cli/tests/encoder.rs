@@ -92,7 +92,10 @@ fn killed_run_resumes_to_the_same_weights_and_encodes() {
     assert!(printed.contains(&format!("wrote {} latents (d = 16)", 4 * frames)), "{printed}");
 
     // Does the latent carry touch: the report lands beside the run.
-    ok(&["eval-encoder", "--encoder", "full", "--dataset", "bench/force_robot", "--preset", "tiny", "--seeds", "1"], cwd);
+    ok(
+        &["eval-encoder", "--encoder", "full", "--dataset", "bench/force_robot", "--preset", "tiny", "--seeds", "1"],
+        cwd,
+    );
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(cwd.join("report/encoder_robot.json")).unwrap()).unwrap();
     assert_eq!(report["probes"].as_array().unwrap().len(), 2);

@@ -12,6 +12,7 @@
 pub mod error;
 pub mod lerobot;
 pub mod linalg;
+pub mod pairs;
 pub mod preprocess;
 pub mod preset;
 pub mod recording;

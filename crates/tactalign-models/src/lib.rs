@@ -6,6 +6,7 @@
 //! picks the backend: burn's pure-Rust Flex CPU backend by default, CUDA with the
 //! `cuda` feature.
 
+pub mod align;
 pub mod checkpoint;
 pub mod encoder;
 pub mod error;

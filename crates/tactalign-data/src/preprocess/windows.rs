@@ -32,7 +32,7 @@ pub fn push_window(tactile: &FrameArray, per_finger: usize, k: usize, t: usize, 
 }
 
 /// Which episode, frame and fingertip slot a window came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
 pub struct WindowIndex {
     /// Episode index in its dataset.
     pub episode: u32,

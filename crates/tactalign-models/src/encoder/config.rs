@@ -53,10 +53,10 @@ impl EncoderConfig {
     pub fn preset(preset: Preset) -> Self {
         let base = Self {
             latent_dim: 128,
-            d_model: 128,
+            d_model: 64,
             n_heads: 4,
-            n_layers: 4,
-            predictor_layers: 2,
+            n_layers: 2,
+            predictor_layers: 1,
             ff_mult: 4,
             target_ratio: 0.3,
             target_blocks: 2,
@@ -68,7 +68,7 @@ impl EncoderConfig {
             valid_share: 0.1,
             train: TrainConfig {
                 steps: 1500,
-                batch_size: 128,
+                batch_size: 64,
                 lr: 5e-4,
                 min_lr: 1e-5,
                 warmup_steps: 100,

@@ -1,0 +1,102 @@
+//! The alignment stages on the tiny benchmark through the real CLI: encoders,
+//! latents of the alignment recordings, pseudo-pairs, the flow, aligned latents.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn tactalign(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tactalign")).args(args).current_dir(cwd).output().unwrap()
+}
+
+fn ok(args: &[&str], cwd: &Path) -> String {
+    let out = tactalign(args, cwd);
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "tactalign {args:?}: {text}");
+    text
+}
+
+#[test]
+fn glove_latents_are_carried_into_the_robot_space() {
+    let dir = tempfile::tempdir().unwrap();
+    let cwd = dir.path();
+    ok(&["synth", "--preset", "tiny", "--out", "bench"], cwd);
+    for e in ["human", "robot"] {
+        ok(
+            &["train-encoder", "--embodiment", e, "--data", "bench", "--preset", "tiny", "--out", &format!("enc_{e}")],
+            cwd,
+        );
+        ok(
+            &[
+                "encode",
+                "--encoder",
+                &format!("enc_{e}"),
+                "--dataset",
+                &format!("bench/alignment_{e}"),
+                "--out",
+                &format!("lat_{e}.safetensors"),
+            ],
+            cwd,
+        );
+    }
+    let printed = ok(
+        &[
+            "pairs",
+            "--human",
+            "bench/alignment_human",
+            "--robot",
+            "bench/alignment_robot",
+            "--out",
+            "pairs.safetensors",
+        ],
+        cwd,
+    );
+    let count = |label: &str| -> usize {
+        let line = printed.lines().find(|l| l.trim_start().starts_with(label)).unwrap();
+        line.split_whitespace().last().unwrap().parse().unwrap()
+    };
+    let (within, kept) = (count("pairs:"), count("contact-consistent"));
+    assert!(kept > 0 && kept <= within && within <= 3 * count("human transitions"), "{printed}");
+
+    // A pairs file whose rows are not in the latents is refused with the file named.
+    let out = tactalign(
+        &[
+            "train-flow",
+            "--human-latents",
+            "lat_human.safetensors",
+            "--robot-latents",
+            "lat_human.safetensors",
+            "--pairs",
+            "pairs.safetensors",
+            "--preset",
+            "tiny",
+            "--out",
+            "bad_flow",
+        ],
+        cwd,
+    );
+    let text = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success() && text.contains("is not in the latents file (lat_human.safetensors)"), "{text}");
+
+    let printed = ok(
+        &[
+            "train-flow",
+            "--human-latents",
+            "lat_human.safetensors",
+            "--robot-latents",
+            "lat_robot.safetensors",
+            "--pairs",
+            "pairs.safetensors",
+            "--preset",
+            "tiny",
+            "--out",
+            "flow",
+        ],
+        cwd,
+    );
+    assert!(printed.contains(&format!("trained the flow on {kept} pseudo-pairs")), "{printed}");
+    let printed =
+        ok(&["align", "--flow", "flow", "--latents", "lat_human.safetensors", "--out", "aligned.safetensors"], cwd);
+    assert!(printed.contains("aligned") && cwd.join("aligned.safetensors").is_file(), "{printed}");
+}

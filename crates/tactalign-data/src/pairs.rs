@@ -1,0 +1,329 @@
+//! Pseudo-pairs from hand–object motion (paper Sec. "Pseudo-Pair Extraction", App.
+//! "Pseudo-pairs"; SPEC 1.4).
+//!
+//! Per task, fingertip positions, object positions and object rotation vectors are
+//! normalised with the robot data's statistics ([`PoseNorm`]). A transition of
+//! fingertip `k` at frame `i` is `O_i = (p_i, o_i, p_{i+1}, o_{i+1})`; two
+//! transitions are compared by
+//!
+//! ```text
+//! S = |p^h - p^r| + |o^h - o^r| + lambda |dp^h - dp^r| + lambda |do^h - do^r|
+//! ```
+//!
+//! with `dp = (p_{i+1} - p_i) / |p_{i+1} - p_i|` and `do` likewise (zero when the
+//! motion is zero), `|.|` Euclidean. For each human transition the `N` robot
+//! transitions of smallest `S` with `S < delta` are taken from demonstrations of
+//! the same task, object, reset and goal state and the same fingertip; then only
+//! pairs whose contact states agree are kept (contact: post-processed tactile norm
+//! at frame `i` at least the sensor's threshold). Only demonstrations whose object
+//! pose is known everywhere take part. A pair joins the latents of
+//! `(episode, frame i, fingertip k)` on each side.
+//!
+//! Search: a k-d tree (kiddo) over the 9-D position part `x = (p, o)` of every
+//! robot transition finds candidates by Euclidean distance, and candidates are
+//! re-ranked exactly by `S`. Because `S >= |p^h - p^r| + |o^h - o^r| >=
+//! |x^h - x^r|` (the remaining terms are non-negative, and a sum of the norms of
+//! two blocks is at least the norm of their concatenation), once the `k`-th
+//! Euclidean neighbour is farther than the current `N`-th best `S` (or than
+//! `delta`), no robot transition outside the `k` retrieved can beat them: the
+//! search doubles `k` until that holds, so it never misses a true neighbour.
+
+use std::collections::BTreeMap;
+use std::num::NonZero;
+
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{DataError, Result};
+use crate::preprocess::{PoseNorm, ProcessedEpisode, WindowIndex};
+use crate::recording::Dataset;
+
+/// Pairing parameters (paper values).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PairConfig {
+    /// `lambda`, the weight of the motion terms (paper: 1).
+    pub lambda: f64,
+    /// `N`, robot transitions kept per human transition (paper: 3).
+    pub n_nearest: usize,
+    /// `delta`, the largest similarity kept (paper: 2.0).
+    pub delta: f64,
+}
+
+impl Default for PairConfig {
+    fn default() -> Self {
+        Self { lambda: 1.0, n_nearest: 3, delta: 2.0 }
+    }
+}
+
+impl PairConfig {
+    /// Refuses values that cannot work.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |field: &str, reason: &str| Err(DataError::Shape { field: field.into(), reason: reason.into() });
+        if !(self.lambda.is_finite() && self.lambda >= 0.0) {
+            return bad("pairs.lambda", "must be finite and >= 0");
+        }
+        if self.n_nearest == 0 {
+            return bad("pairs.n_nearest", "must be at least 1");
+        }
+        if !(self.delta.is_finite() && self.delta > 0.0) {
+            return bad("pairs.delta", "must be finite and positive");
+        }
+        Ok(())
+    }
+}
+
+/// One transition: where it is, its 18 features and its contact state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition {
+    /// The latent it pairs (episode, frame `i`, fingertip).
+    pub at: WindowIndex,
+    /// `(p_i, o_i)`, normalised.
+    pub pose: [f64; 9],
+    /// `(lambda dp, lambda do)`, unit directions scaled by lambda.
+    pub motion: [f64; 9],
+    /// Contact at frame `i`.
+    pub contact: bool,
+}
+
+/// `S` between two transitions.
+pub fn similarity(a: &Transition, b: &Transition) -> f64 {
+    let norm = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(u, v)| (u - v) * (u - v)).sum::<f64>().sqrt();
+    norm(&a.pose[..3], &b.pose[..3])
+        + norm(&a.pose[3..], &b.pose[3..])
+        + norm(&a.motion[..3], &b.motion[..3])
+        + norm(&a.motion[3..], &b.motion[3..])
+}
+
+fn unit(d: [f64; 3]) -> [f64; 3] {
+    let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    if n > 1e-12 { d.map(|v| v / n) } else { [0.0; 3] }
+}
+
+/// The transitions of every fingertip of one processed episode, normalised with
+/// `norm`; empty when the object pose is unknown anywhere.
+pub fn transitions(episode: u32, processed: &ProcessedEpisode, norm: &PoseNorm, lambda: f64) -> Vec<Transition> {
+    if processed.object_pose.as_slice().iter().any(|v| !v.is_finite()) {
+        return Vec::new();
+    }
+    let (tips, object) = norm.apply(processed);
+    let fingers = tips.width() / 3;
+    let mut out = Vec::with_capacity(processed.len().saturating_sub(1) * fingers);
+    for i in 0..processed.len().saturating_sub(1) {
+        let (Some(t0), Some(t1), Some(o0), Some(o1)) = (tips.row(i), tips.row(i + 1), object.row(i), object.row(i + 1))
+        else {
+            continue;
+        };
+        let d_obj: Vec<f64> = (0..6).map(|a| f64::from(o1[a] - o0[a])).collect();
+        let n_obj = d_obj.iter().map(|v| v * v).sum::<f64>().sqrt();
+        for k in 0..fingers {
+            let p0 = &t0[3 * k..3 * k + 3];
+            let p1 = &t1[3 * k..3 * k + 3];
+            let dp = unit([0, 1, 2].map(|a| f64::from(p1[a] - p0[a])));
+            let mut pose = [0.0; 9];
+            let mut motion = [0.0; 9];
+            for a in 0..3 {
+                pose[a] = f64::from(p0[a]);
+                motion[a] = lambda * dp[a];
+            }
+            for a in 0..6 {
+                pose[3 + a] = f64::from(o0[a]);
+                motion[3 + a] = if n_obj > 1e-12 { lambda * d_obj[a] / n_obj } else { 0.0 };
+            }
+            out.push(Transition {
+                at: WindowIndex { episode, frame: i as u32, finger: k as u8 },
+                pose,
+                motion,
+                contact: processed.in_contact(i, k),
+            });
+        }
+    }
+    out
+}
+
+/// Transitions grouped by what must match: task, object, reset, goal, fingertip.
+pub type Groups = BTreeMap<(String, String, u32, u32, u8), Vec<Transition>>;
+
+/// Groups the transitions of every episode of `dataset` whose task has a norm.
+pub fn group_transitions(
+    dataset: &Dataset,
+    processed: &[ProcessedEpisode],
+    norms: &BTreeMap<String, PoseNorm>,
+    lambda: f64,
+) -> Groups {
+    let mut groups = Groups::new();
+    for (e, (episode, p)) in dataset.episodes().iter().zip(processed).enumerate() {
+        let meta = episode.meta();
+        let Some(norm) = norms.get(&meta.task) else { continue };
+        for t in transitions(e as u32, p, norm, lambda) {
+            let key = (meta.task.clone(), meta.object.clone(), meta.reset_id, meta.goal_id, t.at.finger);
+            groups.entry(key).or_default().push(t);
+        }
+    }
+    groups
+}
+
+/// One pseudo-pair.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Pair {
+    /// The human latent's origin.
+    pub human: WindowIndex,
+    /// The robot latent's origin.
+    pub robot: WindowIndex,
+    /// Their similarity `S`.
+    pub similarity: f64,
+}
+
+/// How many candidates survive each filter.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PairCounts {
+    /// Human transitions that take part (object pose known, task paired).
+    pub human_transitions: usize,
+    /// Robot transitions that take part.
+    pub robot_transitions: usize,
+    /// Human transitions whose group has robot transitions.
+    pub human_with_group: usize,
+    /// Pairs among the `N` nearest with `S < delta`.
+    pub within_delta: usize,
+    /// Of those, pairs whose contact states agree: the pseudo-pairs.
+    pub contact_consistent: usize,
+}
+
+/// The pseudo-pairs and the counts behind them.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Pairs {
+    /// The pairs, in human-transition order, nearest first.
+    pub pairs: Vec<Pair>,
+    /// Survivors of each filter.
+    pub counts: PairCounts,
+}
+
+/// The `n` robot transitions nearest to `query` under `S` with `S < delta`,
+/// nearest first (see the module docs for why the search is exact).
+fn nearest(
+    tree: &ImmutableKdTree<f64, 9>,
+    robot: &[Transition],
+    query: &Transition,
+    n: usize,
+    delta: f64,
+) -> Vec<(f64, usize)> {
+    let mut k = (4 * n).min(robot.len());
+    loop {
+        let Some(k_nz) = NonZero::new(k) else { return Vec::new() };
+        let found = tree.query(&query.pose).nearest_n::<SquaredEuclidean<f64>>(k_nz).execute();
+        let mut best: Vec<(f64, usize)> = found
+            .iter()
+            .map(|r| (similarity(query, &robot[r.item as usize]), r.item as usize))
+            .filter(|(s, _)| *s < delta)
+            .collect();
+        best.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        best.truncate(n);
+        let farthest = found.last().map_or(0.0, |r| r.distance.sqrt());
+        let bound = if best.len() == n { best[n - 1].0.min(delta) } else { delta };
+        if k == robot.len() || farthest >= bound {
+            return best;
+        }
+        k = (2 * k).min(robot.len());
+    }
+}
+
+/// Pseudo-pairs between the human and robot transition groups.
+pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<Pairs> {
+    cfg.validate()?;
+    let mut out = Pairs::default();
+    out.counts.human_transitions = human.values().map(Vec::len).sum();
+    out.counts.robot_transitions = robot.values().map(Vec::len).sum();
+    for (key, queries) in human {
+        let Some(targets) = robot.get(key).filter(|t| !t.is_empty()) else { continue };
+        out.counts.human_with_group += queries.len();
+        let points: Vec<[f64; 9]> = targets.iter().map(|t| t.pose).collect();
+        let tree = ImmutableKdTree::<f64, 9>::new_from_slice(&points).map_err(|e| DataError::Shape {
+            field: "pairs".into(),
+            reason: format!("cannot build the k-d tree: {e:?}"),
+        })?;
+        for q in queries {
+            for (s, j) in nearest(&tree, targets, q, cfg.n_nearest, cfg.delta) {
+                out.counts.within_delta += 1;
+                if targets[j].contact == q.contact {
+                    out.pairs.push(Pair { human: q.at, robot: targets[j].at, similarity: s });
+                }
+            }
+        }
+    }
+    out.counts.contact_consistent = out.pairs.len();
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+
+    fn random(rng: &mut ChaCha8Rng, i: usize, spread: f64) -> Transition {
+        let mut pose = [0.0; 9];
+        let mut motion = [0.0; 9];
+        pose.iter_mut().for_each(|v| *v = rng.random_range(-spread..spread));
+        motion.iter_mut().for_each(|v| *v = rng.random_range(-1.0..1.0));
+        Transition {
+            at: WindowIndex { episode: 0, frame: i as u32, finger: 0 },
+            pose,
+            motion,
+            contact: rng.random_bool(0.5),
+        }
+    }
+
+    #[test]
+    fn search_matches_brute_force() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        for spread in [0.3, 1.0, 3.0] {
+            let robot: Vec<Transition> = (0..400).map(|i| random(&mut rng, i, spread)).collect();
+            let human: Vec<Transition> = (0..100).map(|i| random(&mut rng, i, spread)).collect();
+            let key = ("t".to_string(), "o".to_string(), 0, 0, 0);
+            let cfg = PairConfig::default();
+            let got = pseudo_pairs(
+                &Groups::from([(key.clone(), human.clone())]),
+                &Groups::from([(key, robot.clone())]),
+                &cfg,
+            )
+            .unwrap();
+            let mut want = Vec::new();
+            let mut within = 0;
+            for q in &human {
+                let mut all: Vec<(f64, usize)> = robot
+                    .iter()
+                    .enumerate()
+                    .map(|(j, r)| (similarity(q, r), j))
+                    .filter(|(s, _)| *s < cfg.delta)
+                    .collect();
+                all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                for &(s, j) in all.iter().take(cfg.n_nearest) {
+                    within += 1;
+                    if robot[j].contact == q.contact {
+                        want.push(Pair { human: q.at, robot: robot[j].at, similarity: s });
+                    }
+                }
+            }
+            assert_eq!(got.counts.within_delta, within, "spread {spread}");
+            assert_eq!(got.pairs, want, "spread {spread}");
+        }
+    }
+
+    #[test]
+    fn similarity_is_the_sum_of_four_norms() {
+        let a = Transition {
+            at: WindowIndex { episode: 0, frame: 0, finger: 0 },
+            pose: [0.0; 9],
+            motion: [0.0; 9],
+            contact: false,
+        };
+        let mut b = a;
+        b.pose[0] = 3.0;
+        b.pose[1] = 4.0; // |dp| = 5
+        b.pose[8] = 2.0; // |do| = 2
+        b.motion[2] = 1.0; // motion p
+        b.motion[3] = -1.0; // motion o
+        assert!((similarity(&a, &b) - 9.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,397 @@
+//! Rectified flow from glove latents to robot latents (paper Sec. "Tactile
+//! Alignment via Rectified Flow", App.; SPEC 1.5).
+//!
+//! **Time direction (our convention, SPEC 1.5).** For a pseudo-pair `(h, r)`,
+//! `x_t = (1 - t) h + t r` with `t ~ U[0, 1]` and target velocity `r - h`; the
+//! velocity network `v(x, t)` regresses it (mean squared error). Alignment
+//! integrates `dx/dt = v(x, t)` from `t = 0` (a glove latent) to `t = 1` (its
+//! robot-space image) with the explicit Euler method in equal steps
+//! ([`euler`], kept apart from the network).
+//!
+//! Latents of both sides are standardised with the robot latents' per-dimension
+//! mean and std before the flow sees them, and aligned latents are mapped back.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::nn::{Linear, LinearConfig};
+use burn::tensor::activation::silu;
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use tactalign_data::Preset;
+use tactalign_data::pairs::Pairs;
+use tactalign_data::preprocess::WindowIndex;
+
+use crate::checkpoint::{self, Artifacts, CONFIG_FILE, WEIGHTS_FILE};
+use crate::error::{ModelError, Result};
+use crate::fs::read_json;
+use crate::latents::Latents;
+use crate::probe::Standardizer;
+use crate::train::{Batches, Objective, StepOutput, TrainConfig, fit};
+
+/// File of the latent standardisation in `pretrained_model/`.
+pub const STANDARDIZER_FILE: &str = "standardizer.json";
+
+/// The velocity network and its training.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlowConfig {
+    /// Width of each hidden layer (paper: 1024).
+    pub hidden: usize,
+    /// Hidden layers (paper: 3).
+    pub layers: usize,
+    /// Euler steps from t = 0 to t = 1 when aligning (paper: 100).
+    pub euler_steps: usize,
+    /// Optimisation (paper: lr 5e-5, 200,000 steps).
+    pub train: TrainConfig,
+}
+
+impl FlowConfig {
+    /// The named preset.
+    pub fn preset(preset: Preset) -> Self {
+        let train = TrainConfig {
+            steps: 5000,
+            batch_size: 512,
+            lr: 2e-4,
+            min_lr: 1e-6,
+            warmup_steps: 200,
+            weight_decay: 0.0,
+            grad_clip_norm: Some(1.0),
+            log_every: 50,
+            valid_every: 0,
+            save_every: 2500,
+            ..TrainConfig::default()
+        };
+        match preset {
+            Preset::Tiny => Self {
+                hidden: 32,
+                layers: 2,
+                euler_steps: 10,
+                train: TrainConfig {
+                    steps: 20,
+                    batch_size: 32,
+                    warmup_steps: 2,
+                    log_every: 5,
+                    save_every: 10,
+                    ..train
+                },
+            },
+            Preset::Default => Self { hidden: 1024, layers: 3, euler_steps: 100, train },
+            Preset::Paper => Self {
+                hidden: 1024,
+                layers: 3,
+                euler_steps: 100,
+                train: TrainConfig { steps: 200_000, lr: 5e-5, warmup_steps: 1000, save_every: 20_000, ..train },
+            },
+        }
+    }
+
+    /// Refuses values that cannot work, naming the field.
+    pub fn validate(&self) -> Result<()> {
+        for (name, value) in [("hidden", self.hidden), ("layers", self.layers), ("euler_steps", self.euler_steps)] {
+            if value == 0 {
+                return Err(ModelError::config(format!("flow.{name}"), value, "must be at least 1"));
+            }
+        }
+        self.train.validate("flow.train")
+    }
+}
+
+/// `v(x, t)`: an MLP on `(x, t)` with SiLU activations.
+#[derive(Module, Debug)]
+pub struct VelocityField {
+    /// Hidden layers, then the output layer.
+    pub layers: Vec<Linear>,
+}
+
+impl VelocityField {
+    /// A fresh network for latents of dimension `dim`.
+    pub fn new(cfg: &FlowConfig, dim: usize, device: &Device) -> Self {
+        let mut widths = vec![dim + 1];
+        widths.extend(std::iter::repeat_n(cfg.hidden, cfg.layers));
+        widths.push(dim);
+        Self { layers: widths.windows(2).map(|w| LinearConfig::new(w[0], w[1]).init(device)).collect() }
+    }
+
+    /// # Shapes
+    /// - `x`: `(B, d)`, standardised latents
+    /// - `t`: `(B, 1)`, times in `[0, 1]`
+    /// - output: `(B, d)`, velocities
+    pub fn forward(&self, x: Tensor<2>, t: Tensor<2>) -> Tensor<2> {
+        let last = self.layers.len().saturating_sub(1);
+        let h = Tensor::cat(vec![x, t], 1); // (B, d + 1)
+        self.layers.iter().enumerate().fold(h, |h, (i, layer)| {
+            let h = layer.forward(h);
+            if i < last { silu(h) } else { h }
+        })
+    }
+}
+
+/// `x_t = (1 - t) h + t r`.
+///
+/// # Shapes
+/// - `h`, `r`: `(B, d)`; `t`: `(B, 1)`; output `(B, d)`
+pub fn interpolate(h: Tensor<2>, r: Tensor<2>, t: Tensor<2>) -> Tensor<2> {
+    let [b, d] = h.dims();
+    let t = t.expand([b, d]);
+    h * (t.clone().neg() + 1.0) + r * t
+}
+
+/// Integrates `dx/dt = v(x, t)` from `t = 0` to `t = 1` with `steps` explicit Euler
+/// steps: `x_{i+1} = x_i + v(x_i, i / steps) / steps`.
+///
+/// # Shapes
+/// - `x0`: `(N, d)`; `v` receives `(N, d)` and `(N, 1)`; output `(N, d)`
+pub fn euler(x0: Tensor<2>, steps: usize, v: impl Fn(Tensor<2>, Tensor<2>) -> Tensor<2>) -> Tensor<2> {
+    let [n, _] = x0.dims();
+    let device = x0.device();
+    let dt = 1.0 / steps.max(1) as f64;
+    (0..steps.max(1)).fold(x0, |x, i| {
+        let t = Tensor::<2>::full([n, 1], i as f64 * dt, &device);
+        x.clone() + v(x, t).mul_scalar(dt)
+    })
+}
+
+/// Pseudo-pair latents, standardised: `(P, d)` each.
+pub struct FlowBatch {
+    /// Glove latents.
+    pub h: Tensor<2>,
+    /// Robot latents.
+    pub r: Tensor<2>,
+}
+
+impl Objective for VelocityField {
+    type Batch = FlowBatch;
+
+    fn forward_loss(&self, batch: FlowBatch, rng: &mut ChaCha8Rng) -> StepOutput {
+        let [b, _] = batch.h.dims();
+        let device = batch.h.device();
+        let t: Vec<f32> = (0..b).map(|_| rng.random::<f32>()).collect();
+        let t = Tensor::<2>::from_data(TensorData::new(t, [b, 1]), &device);
+        let x_t = interpolate(batch.h.clone(), batch.r.clone(), t.clone());
+        let loss = (self.forward(x_t, t) - (batch.r - batch.h)).square().mean();
+        StepOutput { loss, parts: Vec::new() }
+    }
+}
+
+/// Paired latents `(P, d)` row-major, standardised.
+pub struct PairedLatents {
+    /// `d`.
+    pub dim: usize,
+    /// Glove side.
+    pub h: Vec<f32>,
+    /// Robot side.
+    pub r: Vec<f32>,
+}
+
+impl Batches for PairedLatents {
+    type Batch = FlowBatch;
+
+    fn len(&self) -> usize {
+        self.h.len() / self.dim.max(1)
+    }
+
+    fn batch(&self, indices: &[usize], device: &Device) -> FlowBatch {
+        let gather = |v: &[f32]| {
+            let mut out = Vec::with_capacity(indices.len() * self.dim);
+            for &i in indices {
+                out.extend_from_slice(&v[i * self.dim..(i + 1) * self.dim]);
+            }
+            Tensor::<2>::from_data(TensorData::new(out, [indices.len(), self.dim]), device)
+        };
+        FlowBatch { h: gather(&self.h), r: gather(&self.r) }
+    }
+}
+
+/// Joins pairs to latent rows; a pair naming a row that is missing is an error.
+pub fn paired_latents(
+    human: &Latents,
+    robot: &Latents,
+    pairs: &Pairs,
+    std: &Standardizer,
+    paths: [&Path; 3],
+) -> Result<PairedLatents> {
+    if human.dim != robot.dim {
+        return Err(ModelError::Input {
+            reason: format!("latents: dimension {} differs from the robot latents' {}", human.dim, robot.dim),
+            path: paths[0].into(),
+        });
+    }
+    let rows = |l: &Latents| l.index.iter().enumerate().map(|(i, w)| (*w, i)).collect::<HashMap<WindowIndex, usize>>();
+    let (h_rows, r_rows) = (rows(human), rows(robot));
+    let mut h = Vec::with_capacity(pairs.pairs.len() * human.dim);
+    let mut r = Vec::with_capacity(pairs.pairs.len() * robot.dim);
+    for (i, p) in pairs.pairs.iter().enumerate() {
+        let missing = |side: &str, w: &WindowIndex, path: &Path| ModelError::Input {
+            reason: format!(
+                "pair {i}: {side} latent of episode {}, frame {}, fingertip {} is not in the latents file",
+                w.episode, w.frame, w.finger
+            ),
+            path: path.into(),
+        };
+        let hi = *h_rows.get(&p.human).ok_or_else(|| missing("human", &p.human, paths[0]))?;
+        let ri = *r_rows.get(&p.robot).ok_or_else(|| missing("robot", &p.robot, paths[1]))?;
+        h.extend_from_slice(human.row(hi).unwrap_or_default());
+        r.extend_from_slice(robot.row(ri).unwrap_or_default());
+    }
+    if h.is_empty() {
+        return Err(ModelError::Input { reason: "no pseudo-pairs to train on".into(), path: paths[2].into() });
+    }
+    Ok(PairedLatents { dim: human.dim, h: std.apply(&h), r: std.apply(&r) })
+}
+
+/// A flow checkpoint's `config.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlowSpec {
+    /// Latent dimension `d`.
+    pub latent_dim: usize,
+    /// Inputs it was trained on, as given: human latents, robot latents, pairs.
+    pub inputs: [PathBuf; 3],
+    /// Pairs trained on.
+    pub n_pairs: usize,
+    /// Network and training.
+    pub flow: FlowConfig,
+}
+
+/// Trains the flow on pseudo-pairs (the latents files and the pairs file read
+/// from `paths`: human latents, robot latents, pairs), writing checkpoints under
+/// `run`.
+#[allow(clippy::too_many_arguments)]
+pub fn train_flow(
+    human: &Latents,
+    robot: &Latents,
+    pairs: &Pairs,
+    paths: [&Path; 3],
+    cfg: &FlowConfig,
+    run: &Path,
+    resume: bool,
+    device: &Device,
+) -> Result<Flow> {
+    cfg.validate()?;
+    let std = Standardizer::fit(&robot.values, robot.dim);
+    let data = paired_latents(human, robot, pairs, &std, paths)?;
+    let spec = FlowSpec {
+        latent_dim: robot.dim,
+        inputs: paths.map(Path::to_path_buf),
+        n_pairs: data.len(),
+        flow: cfg.clone(),
+    };
+    let json_err = |source| ModelError::Json { source, path: run.into() };
+    let artifacts = Artifacts {
+        config: serde_json::to_value(&spec).map_err(json_err)?,
+        files: vec![(STANDARDIZER_FILE.into(), serde_json::to_vec_pretty(&std).map_err(json_err)?)],
+    };
+    let train_device = device.clone().autodiff();
+    train_device.seed(cfg.train.seed);
+    let field = VelocityField::new(cfg, robot.dim, &train_device);
+    let field = fit(field, &data, None, &artifacts, &cfg.train, run, resume)?;
+    Ok(Flow { spec, std, field: field.valid(), device: device.clone() })
+}
+
+/// A trained flow, ready to align.
+#[derive(Debug)]
+pub struct Flow {
+    /// What it was trained on and how.
+    pub spec: FlowSpec,
+    /// Latent standardisation (robot statistics).
+    pub std: Standardizer,
+    field: VelocityField,
+    device: Device,
+}
+
+impl Flow {
+    /// Loads the flow that `path` names (run, checkpoint or `pretrained_model`).
+    pub fn load(path: &Path, device: &Device) -> Result<Self> {
+        let dir = checkpoint::resolve_pretrained(path)?;
+        let spec: FlowSpec = read_json(&dir.join(CONFIG_FILE))?;
+        spec.flow.validate()?;
+        let std: Standardizer = read_json(&dir.join(STANDARDIZER_FILE))?;
+        if std.mean.len() != spec.latent_dim || std.std.len() != spec.latent_dim {
+            return Err(ModelError::Input {
+                reason: format!("mean/std must have {} entries", spec.latent_dim),
+                path: dir.join(STANDARDIZER_FILE),
+            });
+        }
+        let field =
+            checkpoint::load_weights(VelocityField::new(&spec.flow, spec.latent_dim, device), &dir.join(WEIGHTS_FILE))?;
+        Ok(Self { spec, std, field, device: device.clone() })
+    }
+
+    /// The velocity network (inference copy).
+    pub fn field(&self) -> &VelocityField {
+        &self.field
+    }
+
+    /// Carries glove latents `(N, d)` row-major into the robot latent space with
+    /// `steps` Euler steps.
+    pub fn align_values(&self, values: &[f32], steps: usize) -> Vec<f32> {
+        let d = self.spec.latent_dim;
+        let mut out = Vec::with_capacity(values.len());
+        for chunk in values.chunks(4096 * d.max(1)) {
+            let x = self.std.apply(chunk);
+            let x = Tensor::<2>::from_data(TensorData::new(x, [chunk.len() / d, d]), &self.device);
+            let y = euler(x, steps, |x, t| self.field.forward(x, t));
+            out.extend(
+                y.into_data().iter::<f32>().enumerate().map(|(i, v)| v * self.std.std[i % d] + self.std.mean[i % d]),
+            );
+        }
+        out
+    }
+
+    /// Aligned copy of `latents` with the flow's own number of Euler steps.
+    pub fn align(&self, latents: &Latents, path: &Path) -> Result<Latents> {
+        if latents.dim != self.spec.latent_dim {
+            return Err(ModelError::Input {
+                reason: format!("latents: dimension {} differs from the flow's {}", latents.dim, self.spec.latent_dim),
+                path: path.into(),
+            });
+        }
+        let mut out = latents.clone();
+        out.values = self.align_values(&latents.values, self.spec.flow.euler_steps);
+        out.metadata.insert("aligned".into(), "true".into());
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tensor(values: Vec<f32>, shape: [usize; 2]) -> Tensor<2> {
+        Tensor::from_data(TensorData::new(values, shape), &Device::flex())
+    }
+
+    fn values(t: Tensor<2>) -> Vec<f32> {
+        t.into_data().iter::<f32>().collect()
+    }
+
+    #[test]
+    fn interpolation_runs_from_h_at_zero_to_r_at_one() {
+        let h = tensor(vec![1.0, -2.0, 0.0, 4.0], [2, 2]);
+        let r = tensor(vec![3.0, 2.0, 1.0, 0.0], [2, 2]);
+        let t = tensor(vec![0.0, 0.25], [2, 1]);
+        assert_eq!(values(interpolate(h, r, t)), vec![1.0, -2.0, 0.25, 3.0]);
+    }
+
+    #[test]
+    fn euler_is_exact_for_a_constant_field_and_compounds_a_linear_one() {
+        let x0 = tensor(vec![1.0, 2.0], [1, 2]);
+        let c = tensor(vec![0.5, -1.0], [1, 2]);
+        let x1 = euler(x0.clone(), 7, |_, _| c.clone());
+        for (a, b) in values(x1).iter().zip([1.5, 1.0]) {
+            assert!((a - b).abs() < 1e-6);
+        }
+        // dx/dt = x: Euler gives x0 (1 + 1/n)^n, which tends to e x0.
+        let x1 = values(euler(x0, 100, |x, _| x));
+        let factor = (1.0 + 1.0 / 100.0_f64).powi(100) as f32;
+        assert!((x1[0] - factor).abs() < 1e-4 && (x1[1] - 2.0 * factor).abs() < 1e-4);
+        // dx/dt = t: x1 = x0 + sum_i i/n^2 = x0 + (n - 1) / (2 n).
+        let x0 = tensor(vec![0.0], [1, 1]);
+        let x1 = values(euler(x0, 10, |_, t| t))[0];
+        assert!((x1 - 0.45).abs() < 1e-6);
+    }
+}

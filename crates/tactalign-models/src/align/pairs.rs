@@ -1,0 +1,131 @@
+//! The pairing stage: two alignment recordings in, pseudo-pairs out.
+//!
+//! The pairs file is safetensors with `int64 (P)` tensors `human_episode`,
+//! `human_frame`, `human_fingertip`, `robot_episode`, `robot_frame`,
+//! `robot_fingertip` and `float64 (P)` `similarity`; its metadata holds the
+//! config and the filter counts as JSON (`config`, `counts`).
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use tactalign_data::lerobot::read_dataset;
+use tactalign_data::pairs::{Pair, PairConfig, Pairs, group_transitions, pseudo_pairs};
+use tactalign_data::preprocess::{ProcessedEpisode, SignalConfig, WindowIndex, fit_task_norms, process_episode};
+use tactalign_data::recording::{Dataset, Embodiment};
+
+use crate::error::{ModelError, Result};
+use crate::fs::write_atomic;
+
+fn read(path: &Path, want: Embodiment) -> Result<(Dataset, Vec<ProcessedEpisode>)> {
+    let dataset = read_dataset(path)?;
+    if dataset.spec().embodiment != want {
+        return Err(ModelError::Input {
+            reason: format!("meta/info.json: tactalign.embodiment is {}, expected {want}", dataset.spec().embodiment),
+            path: path.into(),
+        });
+    }
+    let signal = SignalConfig::default();
+    let processed = dataset.episodes().iter().map(|e| process_episode(dataset.spec(), e, &signal)).collect();
+    Ok((dataset, processed))
+}
+
+/// Pseudo-pairs between the human and robot alignment recordings at `human` and
+/// `robot` (SPEC 1.4): pose norms per task from the robot side, then the search.
+pub fn pair_recordings(human: &Path, robot: &Path, cfg: &PairConfig) -> Result<Pairs> {
+    let (h, h_proc) = read(human, Embodiment::Human)?;
+    let (r, r_proc) = read(robot, Embodiment::Robot)?;
+    let norms = fit_task_norms(
+        r.episodes()
+            .iter()
+            .zip(&r_proc)
+            .filter(|(e, _)| e.object_pose_known())
+            .map(|(e, p)| (e.meta().task.as_str(), p)),
+    )?;
+    let h_groups = group_transitions(&h, &h_proc, &norms, cfg.lambda);
+    let r_groups = group_transitions(&r, &r_proc, &norms, cfg.lambda);
+    Ok(pseudo_pairs(&h_groups, &r_groups, cfg)?)
+}
+
+const COLUMNS: [&str; 6] =
+    ["human_episode", "human_frame", "human_fingertip", "robot_episode", "robot_frame", "robot_fingertip"];
+
+/// Writes the pairs file (see the module docs) atomically.
+pub fn save_pairs(pairs: &Pairs, cfg: &PairConfig, path: &Path) -> Result<()> {
+    let n = pairs.pairs.len();
+    let ints =
+        |f: fn(&Pair) -> u32| pairs.pairs.iter().flat_map(|p| i64::from(f(p)).to_le_bytes()).collect::<Vec<u8>>();
+    let columns = [
+        ints(|p| p.human.episode),
+        ints(|p| p.human.frame),
+        ints(|p| u32::from(p.human.finger)),
+        ints(|p| p.robot.episode),
+        ints(|p| p.robot.frame),
+        ints(|p| u32::from(p.robot.finger)),
+    ];
+    let similarity: Vec<u8> = pairs.pairs.iter().flat_map(|p| p.similarity.to_le_bytes()).collect();
+    let err = |e: safetensors::SafeTensorError| ModelError::Record { reason: e.to_string(), path: path.into() };
+    let mut views = Vec::new();
+    for (name, bytes) in COLUMNS.iter().zip(&columns) {
+        views.push((*name, TensorView::new(Dtype::I64, vec![n], bytes).map_err(err)?));
+    }
+    views.push(("similarity", TensorView::new(Dtype::F64, vec![n], &similarity).map_err(err)?));
+    let metadata = HashMap::from([
+        ("config".to_string(), serde_json::to_string(cfg).unwrap_or_default()),
+        ("counts".to_string(), serde_json::to_string(&pairs.counts).unwrap_or_default()),
+    ]);
+    let bytes = safetensors::serialize(views, Some(metadata)).map_err(err)?;
+    write_atomic(path, &bytes)
+}
+
+/// Reads a pairs file written by [`save_pairs`].
+pub fn load_pairs(path: &Path) -> Result<Pairs> {
+    let bytes = std::fs::read(path).map_err(ModelError::io("reading", path))?;
+    let bad = |reason: String| ModelError::Input { reason, path: path.into() };
+    let file = SafeTensors::deserialize(&bytes).map_err(|e| bad(format!("not a safetensors file: {e}")))?;
+    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
+    let column = |name: &str, dtype: Dtype| -> Result<Vec<u8>> {
+        let t = file.tensor(name).map_err(|_| bad(format!("tensor {name:?} missing")))?;
+        if t.dtype() != dtype || t.shape().len() != 1 {
+            return Err(bad(format!(
+                "tensor {name:?} is {:?} {:?}, expected {dtype:?} of rank 1",
+                t.dtype(),
+                t.shape()
+            )));
+        }
+        Ok(t.data().to_vec())
+    };
+    let mut ints = Vec::new();
+    for name in COLUMNS {
+        let raw = column(name, Dtype::I64)?;
+        let values: Vec<i64> =
+            raw.chunks_exact(8).map(|b| i64::from_le_bytes(b.try_into().unwrap_or([0; 8]))).collect();
+        ints.push(values);
+    }
+    let similarity: Vec<f64> = column("similarity", Dtype::F64)?
+        .chunks_exact(8)
+        .map(|b| f64::from_le_bytes(b.try_into().unwrap_or([0; 8])))
+        .collect();
+    let n = similarity.len();
+    if ints.iter().any(|c| c.len() != n) {
+        return Err(bad("pair columns differ in length".into()));
+    }
+    let index = |c: usize, i: usize| -> Result<WindowIndex> {
+        let out_of_range = || bad(format!("pair {i}: {} out of range", COLUMNS[c]));
+        Ok(WindowIndex {
+            episode: ints[c][i].try_into().map_err(|_| out_of_range())?,
+            frame: ints[c + 1][i].try_into().map_err(|_| out_of_range())?,
+            finger: ints[c + 2][i].try_into().map_err(|_| out_of_range())?,
+        })
+    };
+    let pairs = (0..n)
+        .map(|i| Ok(Pair { human: index(0, i)?, robot: index(3, i)?, similarity: similarity[i] }))
+        .collect::<Result<Vec<_>>>()?;
+    let counts = header
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get("counts"))
+        .and_then(|c| serde_json::from_str(c).ok())
+        .unwrap_or_default();
+    Ok(Pairs { pairs, counts })
+}
