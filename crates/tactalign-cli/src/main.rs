@@ -18,6 +18,7 @@ use tactalign_data::summary::summarize;
 use tactalign_models::align::flow::{Flow, FlowConfig, train_flow};
 use tactalign_models::align::pairs::{load_pairs, pair_recordings, save_pairs};
 use tactalign_models::encoder::{Encoder, EncoderConfig, resume_spec, train_encoder};
+use tactalign_models::eval::alignment::evaluate_alignment;
 use tactalign_models::eval::encoder::{EncoderEvalConfig, evaluate_encoder};
 use tactalign_models::latents::Latents;
 use tactalign_models::probe::ProbeConfig;
@@ -227,6 +228,35 @@ enum Command {
         #[arg(long, default_value = "cpu")]
         device: Backend,
     },
+    /// Measure the alignment: exact EMD between glove, aligned glove and robot
+    /// latents (with the robot-robot floor), and the pairs' coverage. Writes
+    /// `REPORT/alignment.{json,md}`.
+    EvalAlignment {
+        /// Flow: a run directory, a checkpoint directory or a `pretrained_model` directory.
+        #[arg(long)]
+        flow: PathBuf,
+        /// Glove latents (for example of the human alignment recording).
+        #[arg(long)]
+        human_latents: PathBuf,
+        /// Robot latents.
+        #[arg(long)]
+        robot_latents: PathBuf,
+        /// The pairs file the flow was trained on.
+        #[arg(long)]
+        pairs: PathBuf,
+        /// Report directory.
+        #[arg(long)]
+        report: PathBuf,
+        /// Points per side in each EMD subsample.
+        #[arg(long, default_value_t = 1000)]
+        samples: usize,
+        /// Seeded subsamples averaged.
+        #[arg(long, default_value_t = 5)]
+        seeds: usize,
+        /// `cpu` or `cuda`.
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
 }
 
 /// The `play` and `alignment` recordings of `embodiment` in a benchmark directory.
@@ -410,6 +440,36 @@ fn align_command(w: &mut impl Write, flow: &Path, latents: &Path, out: &Path, ba
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
+fn eval_alignment_command(
+    w: &mut impl Write,
+    flow: &Path,
+    [human, robot, pairs_path]: [&Path; 3],
+    report: &Path,
+    samples: usize,
+    seeds: usize,
+    backend: Backend,
+) -> anyhow::Result<()> {
+    let model =
+        Flow::load(flow, &device(backend)?).with_context(|| format!("cannot load the flow {}", flow.display()))?;
+    let (h, r) = (read_latents(human)?, read_latents(robot)?);
+    let pairs = load_pairs(pairs_path).with_context(|| format!("cannot read pairs {}", pairs_path.display()))?;
+    let aligned = model.align(&h, human)?;
+    let result = evaluate_alignment(&h, &aligned, &r, &pairs, samples, seeds)?;
+    let md = tactalign_report::alignment::alignment_report(report, &result)?;
+    writeln!(
+        w,
+        "EMD(H, R) {:.3} -> EMD(g(H), R) {:.3} (floor {:.3}): reduction {:.1} %, gap closed {:.1} %",
+        result.emd_before,
+        result.emd_after,
+        result.emd_floor,
+        100.0 * result.emd_reduction,
+        100.0 * result.emd_gap_closed
+    )?;
+    writeln!(w, "report: {}", md.display())?;
+    Ok(())
+}
+
 fn print_summary(w: &mut impl Write, dir: &Path, json: bool) -> anyhow::Result<()> {
     let dataset = read_dataset(dir).with_context(|| format!("cannot read dataset {}", dir.display()))?;
     let summary = summarize(&dataset, &SignalConfig::default());
@@ -486,6 +546,9 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             train_flow_command(w, [&human_latents, &robot_latents, &pairs], &out, preset, steps, seed, resume, device)
         }
         Command::Align { flow, latents, out, device } => align_command(w, &flow, &latents, &out, device),
+        Command::EvalAlignment { flow, human_latents, robot_latents, pairs, report, samples, seeds, device } => {
+            eval_alignment_command(w, &flow, [&human_latents, &robot_latents, &pairs], &report, samples, seeds, device)
+        }
         Command::EvalEncoder { encoder, dataset, report, preset, seeds, device } => {
             eval_encoder_command(w, &encoder, &dataset, report, preset, seeds, device)
         }

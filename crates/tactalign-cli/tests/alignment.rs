@@ -99,4 +99,33 @@ fn glove_latents_are_carried_into_the_robot_space() {
     let printed =
         ok(&["align", "--flow", "flow", "--latents", "lat_human.safetensors", "--out", "aligned.safetensors"], cwd);
     assert!(printed.contains("aligned") && cwd.join("aligned.safetensors").is_file(), "{printed}");
+
+    ok(
+        &[
+            "eval-alignment",
+            "--flow",
+            "flow",
+            "--human-latents",
+            "lat_human.safetensors",
+            "--robot-latents",
+            "lat_robot.safetensors",
+            "--pairs",
+            "pairs.safetensors",
+            "--report",
+            "report",
+            "--samples",
+            "60",
+            "--seeds",
+            "2",
+        ],
+        cwd,
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cwd.join("report/alignment.json")).unwrap()).unwrap();
+    for key in ["emd_before", "emd_after", "emd_floor", "emd_reduction", "emd_gap_closed"] {
+        assert!(report[key].as_f64().unwrap().is_finite(), "{key}: {report}");
+    }
+    assert!(report["emd_before"].as_f64().unwrap() > report["emd_floor"].as_f64().unwrap());
+    assert_eq!(report["n_pairs"].as_u64().unwrap() as usize, kept);
+    assert!(report["pair_coverage"]["robot"].as_f64().unwrap() > 0.0);
 }

@@ -12,22 +12,26 @@ use crate::ReportError;
 use crate::plot::{HUMAN, ROBOT, TimePanel, timeseries};
 
 /// Writes the report files into `dir`; `metrics` is the encoder run's
-/// `metrics.jsonl`. Returns the Markdown file's path.
+/// `metrics.jsonl` (the training curves are drawn when it exists). Returns the
+/// Markdown file's path.
 pub fn encoder_report(dir: &Path, report: &EncoderReport, metrics: &Path) -> Result<PathBuf, ReportError> {
     std::fs::create_dir_all(dir).map_err(|source| ReportError::Io { source, path: dir.into() })?;
     let stem = format!("encoder_{}", report.embodiment);
-    let plot = format!("{stem}_training.png");
-    training_curves(&dir.join(&plot), metrics, &report.embodiment)?;
+    let plot = metrics.is_file().then(|| format!("{stem}_training.png"));
+    if let Some(plot) = &plot {
+        training_curves(&dir.join(plot), metrics, &report.embodiment)?;
+    }
     let path = dir.join(format!("{stem}.json"));
     let json =
         serde_json::to_string_pretty(report).map_err(|source| ReportError::Json { source, path: path.clone() })?;
     std::fs::write(&path, json + "\n").map_err(|source| ReportError::Io { source, path })?;
     let path = dir.join(format!("{stem}.md"));
-    std::fs::write(&path, markdown(report, &plot)).map_err(|source| ReportError::Io { source, path: path.clone() })?;
+    std::fs::write(&path, markdown(report, plot.as_deref()))
+        .map_err(|source| ReportError::Io { source, path: path.clone() })?;
     Ok(path)
 }
 
-fn markdown(r: &EncoderReport, plot: &str) -> String {
+fn markdown(r: &EncoderReport, plot: Option<&str>) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# {} encoder: does the latent carry touch?\n", r.embodiment);
     let _ = writeln!(
@@ -68,7 +72,9 @@ fn markdown(r: &EncoderReport, plot: &str) -> String {
     }
     let _ =
         writeln!(s, "\nAlways guessing the majority class scores {:.3}.\n", r.contact_rate.max(1.0 - r.contact_rate));
-    let _ = writeln!(s, "![training curves]({plot})");
+    if let Some(plot) = plot {
+        let _ = writeln!(s, "![training curves]({plot})");
+    }
     s
 }
 

@@ -3,9 +3,11 @@
 //! - [`plot`]: the plotting helpers every report uses.
 //! - [`benchmark`]: what `tactalign synth` writes about the data it generated.
 //! - [`encoder`]: what `tactalign eval-encoder` measures about a tactile encoder.
+//! - [`alignment`]: what `tactalign eval-alignment` measures about the flow.
 
 use std::path::PathBuf;
 
+pub mod alignment;
 pub mod benchmark;
 pub mod encoder;
 pub mod plot;
@@ -19,8 +21,8 @@ pub enum ReportError {
     /// A plot could not be drawn.
     #[error(transparent)]
     Plot(#[from] plot::PlotError),
-    /// A file could not be written.
-    #[error("cannot write {}: {source}", path.display())]
+    /// A file could not be read or written.
+    #[error("reading or writing failed: {source} ({})", path.display())]
     Io {
         /// The error.
         source: std::io::Error,

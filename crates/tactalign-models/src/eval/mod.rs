@@ -1,6 +1,8 @@
 //! Evaluations of trained models; they read models and never train them, except
 //! for the small probes they fit on frozen features.
 
+pub mod alignment;
+pub mod emd;
 pub mod encoder;
 
 use serde::{Deserialize, Serialize};
