@@ -22,6 +22,7 @@ use tactalign_models::eval::alignment::evaluate_alignment;
 use tactalign_models::eval::encoder::{EncoderEvalConfig, evaluate_encoder};
 use tactalign_models::latents::Latents;
 use tactalign_models::probe::ProbeConfig;
+use tactalign_models::train::TrainConfig;
 use tactalign_models::{Backend, device};
 use tactalign_sim::synth::{MANIFEST, Manifest, Preset, SynthConfig, synth};
 
@@ -98,25 +99,8 @@ enum Command {
         /// Recordings to train on instead of `--data` (repeat the flag).
         #[arg(long)]
         dataset: Vec<PathBuf>,
-        /// Run directory for checkpoints and metrics.
-        #[arg(long)]
-        out: PathBuf,
-        /// Model and training size: `tiny`, `default` or `paper`.
-        #[arg(long, default_value = "default")]
-        preset: Preset,
-        /// Override the preset's number of optimizer steps.
-        #[arg(long)]
-        steps: Option<usize>,
-        /// Seed of initialisation, batches and masks.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Continue the run in `--out` from its last checkpoint, with the config and
-        /// recordings stored there (other flags are ignored).
-        #[arg(long)]
-        resume: bool,
-        /// `cpu` (burn's Flex backend) or `cuda` (needs a build with `--features cuda`).
-        #[arg(long, default_value = "cpu")]
-        device: Backend,
+        #[command(flatten)]
+        run: RunArgs,
     },
     /// Encode a recording with a trained encoder: one latent per fingertip per
     /// frame, written as safetensors (`latents`, `episode_index`, `frame_index`,
@@ -194,24 +178,8 @@ enum Command {
         /// Pairs file (`tactalign pairs`).
         #[arg(long)]
         pairs: PathBuf,
-        /// Run directory for checkpoints and metrics.
-        #[arg(long)]
-        out: PathBuf,
-        /// Network and training size: `tiny`, `default` or `paper`.
-        #[arg(long, default_value = "default")]
-        preset: Preset,
-        /// Override the preset's number of optimizer steps.
-        #[arg(long)]
-        steps: Option<usize>,
-        /// Seed of initialisation, batches and times.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Continue the run in `--out` from its last checkpoint.
-        #[arg(long)]
-        resume: bool,
-        /// `cpu` or `cuda`.
-        #[arg(long, default_value = "cpu")]
-        device: Backend,
+        #[command(flatten)]
+        run: RunArgs,
     },
     /// Carry glove latents into the robot latent space with a trained flow.
     Align {
@@ -259,6 +227,41 @@ enum Command {
     },
 }
 
+/// What every training command takes.
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// Run directory for checkpoints and metrics.
+    #[arg(long)]
+    out: PathBuf,
+    /// Model and training size: `tiny`, `default` or `paper`.
+    #[arg(long, default_value = "default")]
+    preset: Preset,
+    /// Override the preset's number of optimizer steps.
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Seed of initialisation and of every step's randomness.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Continue the run in `--out` from its last checkpoint (the encoder takes its
+    /// config and recordings from there; other flags are ignored).
+    #[arg(long)]
+    resume: bool,
+    /// `cpu` (burn's Flex backend) or `cuda` (needs a build with `--features tactalign-models/cuda`).
+    #[arg(long, default_value = "cpu")]
+    device: Backend,
+}
+
+impl RunArgs {
+    /// Applies `--seed` and `--steps` to a preset's training config.
+    fn apply(&self, train: &mut TrainConfig) {
+        train.seed = self.seed;
+        if let Some(steps) = self.steps {
+            train.steps = steps;
+            train.warmup_steps = train.warmup_steps.min(steps / 10);
+        }
+    }
+}
+
 /// The `play` and `alignment` recordings of `embodiment` in a benchmark directory.
 fn encoder_recordings(dir: &Path, embodiment: Embodiment) -> anyhow::Result<Vec<PathBuf>> {
     let path = dir.join(MANIFEST);
@@ -274,20 +277,15 @@ fn encoder_recordings(dir: &Path, embodiment: Embodiment) -> anyhow::Result<Vec<
     Ok(paths)
 }
 
-#[allow(clippy::too_many_arguments)]
 fn train_encoder_command(
     w: &mut impl Write,
     embodiment: Embodiment,
     data: Option<PathBuf>,
     dataset: Vec<PathBuf>,
-    out: &Path,
-    preset: Preset,
-    steps: Option<usize>,
-    seed: u64,
-    resume: bool,
-    backend: Backend,
+    run: &RunArgs,
 ) -> anyhow::Result<()> {
-    let (datasets, cfg) = if resume {
+    let out = &run.out;
+    let (datasets, cfg) = if run.resume {
         let spec = resume_spec(out).with_context(|| format!("cannot resume {}", out.display()))?;
         (spec.datasets, spec.encoder)
     } else {
@@ -296,16 +294,12 @@ fn train_encoder_command(
             None => dataset,
         };
         anyhow::ensure!(!datasets.is_empty(), "give the recordings with --data DIR or --dataset DIR");
-        let mut cfg = EncoderConfig::preset(preset);
-        cfg.train.seed = seed;
-        if let Some(steps) = steps {
-            cfg.train.steps = steps;
-            cfg.train.warmup_steps = cfg.train.warmup_steps.min(steps / 10);
-        }
+        let mut cfg = EncoderConfig::preset(run.preset);
+        run.apply(&mut cfg.train);
         (datasets, cfg)
     };
     let started = std::time::Instant::now();
-    let encoder = train_encoder(&datasets, &cfg, out, resume, &device(backend)?)
+    let encoder = train_encoder(&datasets, &cfg, out, run.resume, &device(run.device)?)
         .with_context(|| format!("cannot train the encoder in {}", out.display()))?;
     anyhow::ensure!(
         encoder.spec.embodiment == embodiment,
@@ -392,27 +386,14 @@ fn read_latents(path: &Path) -> anyhow::Result<Latents> {
     Latents::load(path).with_context(|| format!("cannot read latents {}", path.display()))
 }
 
-#[allow(clippy::too_many_arguments)]
-fn train_flow_command(
-    w: &mut impl Write,
-    [human, robot, pairs_path]: [&Path; 3],
-    out: &Path,
-    preset: Preset,
-    steps: Option<usize>,
-    seed: u64,
-    resume: bool,
-    backend: Backend,
-) -> anyhow::Result<()> {
+fn train_flow_command(w: &mut impl Write, [human, robot, pairs_path]: [&Path; 3], run: &RunArgs) -> anyhow::Result<()> {
+    let out = &run.out;
     let (h, r) = (read_latents(human)?, read_latents(robot)?);
     let pairs = load_pairs(pairs_path).with_context(|| format!("cannot read pairs {}", pairs_path.display()))?;
-    let mut cfg = FlowConfig::preset(preset);
-    cfg.train.seed = seed;
-    if let Some(steps) = steps {
-        cfg.train.steps = steps;
-        cfg.train.warmup_steps = cfg.train.warmup_steps.min(steps / 10);
-    }
+    let mut cfg = FlowConfig::preset(run.preset);
+    run.apply(&mut cfg.train);
     let started = std::time::Instant::now();
-    let flow = train_flow(&h, &r, &pairs, [human, robot, pairs_path], &cfg, out, resume, &device(backend)?)
+    let flow = train_flow(&h, &r, &pairs, [human, robot, pairs_path], &cfg, out, run.resume, &device(run.device)?)
         .with_context(|| format!("cannot train the flow in {}", out.display()))?;
     writeln!(
         w,
@@ -535,15 +516,15 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
                 .with_context(|| format!("cannot write dataset {}", out.display()))?;
             print_summary(w, &out, false)
         }
-        Command::TrainEncoder { embodiment, data, dataset, out, preset, steps, seed, resume, device } => {
-            train_encoder_command(w, embodiment, data, dataset, &out, preset, steps, seed, resume, device)
+        Command::TrainEncoder { embodiment, data, dataset, run } => {
+            train_encoder_command(w, embodiment, data, dataset, &run)
         }
         Command::Encode { encoder, dataset, out, device } => encode_command(w, &encoder, &dataset, &out, device),
         Command::Pairs { human, robot, out, lambda, n_nearest, delta } => {
             pairs_command(w, &human, &robot, &out, PairConfig { lambda, n_nearest, delta })
         }
-        Command::TrainFlow { human_latents, robot_latents, pairs, out, preset, steps, seed, resume, device } => {
-            train_flow_command(w, [&human_latents, &robot_latents, &pairs], &out, preset, steps, seed, resume, device)
+        Command::TrainFlow { human_latents, robot_latents, pairs, run } => {
+            train_flow_command(w, [&human_latents, &robot_latents, &pairs], &run)
         }
         Command::Align { flow, latents, out, device } => align_command(w, &flow, &latents, &out, device),
         Command::EvalAlignment { flow, human_latents, robot_latents, pairs, report, samples, seeds, device } => {

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use tactalign_data::Preset;
 
 use crate::error::{ModelError, Result};
-use crate::train::{Batches, Objective, StepOutput, TrainConfig};
+use crate::train::{Batches, Objective, StepOutput, TrainConfig, gather_rows};
 
 /// What a probe regresses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -192,14 +192,10 @@ impl Batches for ProbeData {
     }
 
     fn batch(&self, indices: &[usize], device: &Device) -> ProbeBatch {
-        let gather = |values: &[f32], width: usize| {
-            let mut out = Vec::with_capacity(indices.len() * width);
-            for &i in indices {
-                out.extend_from_slice(&values[i * width..(i + 1) * width]);
-            }
-            Tensor::<2>::from_data(TensorData::new(out, [indices.len(), width]), device)
-        };
-        ProbeBatch { x: gather(&self.x, self.inputs), y: gather(&self.y, self.outputs) }
+        ProbeBatch {
+            x: gather_rows(&self.x, self.inputs, indices, device),
+            y: gather_rows(&self.y, self.outputs, indices, device),
+        }
     }
 }
 

@@ -30,7 +30,7 @@ use crate::error::{ModelError, Result};
 use crate::fs::read_json;
 use crate::latents::Latents;
 use crate::probe::Standardizer;
-use crate::train::{Batches, Objective, StepOutput, TrainConfig, fit};
+use crate::train::{Batches, Objective, StepOutput, TrainConfig, fit, gather_rows};
 
 /// File of the latent standardisation in `pretrained_model/`.
 pub const STANDARDIZER_FILE: &str = "standardizer.json";
@@ -195,14 +195,10 @@ impl Batches for PairedLatents {
     }
 
     fn batch(&self, indices: &[usize], device: &Device) -> FlowBatch {
-        let gather = |v: &[f32]| {
-            let mut out = Vec::with_capacity(indices.len() * self.dim);
-            for &i in indices {
-                out.extend_from_slice(&v[i * self.dim..(i + 1) * self.dim]);
-            }
-            Tensor::<2>::from_data(TensorData::new(out, [indices.len(), self.dim]), device)
-        };
-        FlowBatch { h: gather(&self.h), r: gather(&self.r) }
+        FlowBatch {
+            h: gather_rows(&self.h, self.dim, indices, device),
+            r: gather_rows(&self.r, self.dim, indices, device),
+        }
     }
 }
 

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 use tactalign_data::lerobot::read_dataset;
 use tactalign_data::preprocess::{SignalConfig, Windows, process_episode, push_window, window_frames};
@@ -11,7 +11,7 @@ use tactalign_data::recording::{Dataset, DatasetSpec, Embodiment};
 
 use crate::encoder::tokens::TokenLayout;
 use crate::error::{ModelError, Result};
-use crate::train::Batches;
+use crate::train::{Batches, gather_rows};
 
 /// File name of the normalisation statistics in `pretrained_model/`.
 pub const NORMALIZATION_FILE: &str = "normalization.json";
@@ -82,11 +82,7 @@ impl Batches for WindowSet {
     }
 
     fn batch(&self, indices: &[usize], device: &Device) -> Tensor<2> {
-        let mut data = Vec::with_capacity(indices.len() * self.width);
-        for &i in indices {
-            data.extend_from_slice(&self.values[i * self.width..(i + 1) * self.width]);
-        }
-        Tensor::from_data(TensorData::new(data, [indices.len(), self.width]), device)
+        gather_rows(&self.values, self.width, indices, device)
     }
 }
 

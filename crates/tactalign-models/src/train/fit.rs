@@ -8,7 +8,7 @@ use std::time::Instant;
 use burn::grad_clipping::GradientClippingConfig;
 use burn::module::Module;
 use burn::optim::{AdamWConfig, GradientsParams};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Tensor, TensorData};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -57,6 +57,16 @@ pub trait Batches {
 
     /// The samples at `indices`, as tensors on `device`.
     fn batch(&self, indices: &[usize], device: &Device) -> Self::Batch;
+}
+
+/// The rows `indices` of `(N, width)` row-major `values` as a `(B, width)` tensor:
+/// what most [`Batches::batch`] implementations hand out.
+pub fn gather_rows(values: &[f32], width: usize, indices: &[usize], device: &Device) -> Tensor<2> {
+    let mut out = Vec::with_capacity(indices.len() * width);
+    for &i in indices {
+        out.extend_from_slice(&values[i * width..(i + 1) * width]);
+    }
+    Tensor::from_data(TensorData::new(out, [indices.len(), width]), device)
 }
 
 /// The random stream of step `step` of a run seeded with `seed`.
