@@ -13,6 +13,7 @@ pub mod error;
 pub mod eval;
 pub mod fs;
 pub mod latents;
+pub mod norm;
 pub mod probe;
 pub mod train;
 

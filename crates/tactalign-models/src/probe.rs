@@ -2,8 +2,8 @@
 //! force-estimation study (App. "Force Decoder": two hidden layers of 64 units,
 //! ReLU, L2 loss) and the contact probe of the encoder report.
 //!
-//! Features are standardised with the training set's statistics, which travel
-//! with the probe.
+//! Features are standardised ([`crate::norm::Standardizer`]) with the training
+//! set's statistics.
 
 use burn::module::Module;
 use burn::nn::{Linear, LinearConfig, Relu};
@@ -61,44 +61,6 @@ impl ProbeConfig {
             Preset::Paper => TrainConfig { steps: 100_000, lr: 1e-4, warmup_steps: 1000, save_every: 100_000, ..train },
         };
         Self { hidden: 64, layers: 2, train }
-    }
-}
-
-/// Feature standardisation, per column.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Standardizer {
-    /// Column means.
-    pub mean: Vec<f32>,
-    /// Column standard deviations (at least 1e-6).
-    pub std: Vec<f32>,
-}
-
-impl Standardizer {
-    /// Statistics of `(N, width)` row-major values.
-    pub fn fit(values: &[f32], width: usize) -> Self {
-        let n = (values.len() / width.max(1)).max(1) as f64;
-        let mut mean = vec![0.0_f64; width];
-        let mut sq = vec![0.0_f64; width];
-        for row in values.chunks_exact(width.max(1)) {
-            for ((m, q), &v) in mean.iter_mut().zip(&mut sq).zip(row) {
-                *m += f64::from(v);
-                *q += f64::from(v) * f64::from(v);
-            }
-        }
-        let mean: Vec<f64> = mean.iter().map(|m| m / n).collect();
-        let std = sq.iter().zip(&mean).map(|(q, m)| ((q / n - m * m).max(0.0).sqrt() as f32).max(1e-6)).collect();
-        Self { mean: mean.into_iter().map(|m| m as f32).collect(), std }
-    }
-
-    /// Standardised copy of `(N, width)` values.
-    pub fn apply(&self, values: &[f32]) -> Vec<f32> {
-        let mut out = values.to_vec();
-        for row in out.chunks_exact_mut(self.mean.len().max(1)) {
-            for ((v, m), s) in row.iter_mut().zip(&self.mean).zip(&self.std) {
-                *v = (*v - m) / s;
-            }
-        }
-        out
     }
 }
 

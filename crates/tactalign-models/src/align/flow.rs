@@ -29,7 +29,7 @@ use crate::checkpoint::{self, Artifacts, CONFIG_FILE, WEIGHTS_FILE};
 use crate::error::{ModelError, Result};
 use crate::fs::read_json;
 use crate::latents::Latents;
-use crate::probe::Standardizer;
+use crate::norm::Standardizer;
 use crate::train::{Batches, Objective, StepOutput, TrainConfig, fit, gather_rows};
 
 /// File of the latent standardisation in `pretrained_model/`.
@@ -268,7 +268,7 @@ pub fn train_flow(
     device: &Device,
 ) -> Result<Flow> {
     cfg.validate()?;
-    let std = Standardizer::fit(&robot.values, robot.dim);
+    let std = Standardizer::fit(&robot.values, robot.dim, 1e-6);
     let data = paired_latents(human, robot, pairs, &std, paths)?;
     let spec = FlowSpec {
         latent_dim: robot.dim,

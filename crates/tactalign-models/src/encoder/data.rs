@@ -4,13 +4,13 @@
 use std::path::PathBuf;
 
 use burn::tensor::{Device, Tensor};
-use serde::{Deserialize, Serialize};
 use tactalign_data::lerobot::read_dataset;
 use tactalign_data::preprocess::{SignalConfig, Windows, process_episode, push_window, window_frames};
 use tactalign_data::recording::{Dataset, DatasetSpec, Embodiment};
 
 use crate::encoder::tokens::TokenLayout;
 use crate::error::{ModelError, Result};
+use crate::norm::Standardizer;
 use crate::train::{Batches, gather_rows};
 
 /// File name of the normalisation statistics in `pretrained_model/`.
@@ -18,50 +18,16 @@ pub const NORMALIZATION_FILE: &str = "normalization.json";
 
 /// Smallest standard deviation used to normalise a channel, in counts (the
 /// sensors' resolution): a channel that never moves is not blown up.
-const MIN_STD_COUNTS: f32 = 1.0;
+pub const MIN_STD_COUNTS: f32 = 1.0;
 
 /// Per-channel statistics of post-processed windows: channel `c` of `n * 3`
 /// (taxel-major, then axis) is normalised as `(v - mean[c]) / std[c]` at every
-/// frame.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WindowNorm {
-    /// Mean per channel, counts.
-    pub mean: Vec<f32>,
-    /// Standard deviation per channel, counts (at least 1).
-    pub std: Vec<f32>,
-}
+/// frame; std at least [`MIN_STD_COUNTS`].
+pub type WindowNorm = Standardizer;
 
-impl WindowNorm {
-    /// Statistics of `windows` (every frame of every window).
-    pub fn fit(windows: &Windows) -> Self {
-        let c = windows.per_finger.max(1);
-        let mut sum = vec![0.0_f64; c];
-        let mut sq = vec![0.0_f64; c];
-        for frame in windows.values.chunks_exact(c) {
-            for ((s, q), &v) in sum.iter_mut().zip(&mut sq).zip(frame) {
-                *s += f64::from(v);
-                *q += f64::from(v) * f64::from(v);
-            }
-        }
-        let count = (windows.values.len() / c).max(1) as f64;
-        let mean: Vec<f64> = sum.iter().map(|s| s / count).collect();
-        let std = sq
-            .iter()
-            .zip(&mean)
-            .map(|(q, m)| ((q / count - m * m).max(0.0).sqrt() as f32).max(MIN_STD_COUNTS))
-            .collect();
-        Self { mean: mean.into_iter().map(|m| m as f32).collect(), std }
-    }
-
-    /// Normalises `values` (whole frames of `n * 3` channels) in place.
-    pub fn apply(&self, values: &mut [f32]) {
-        for frame in values.chunks_exact_mut(self.mean.len().max(1)) {
-            for ((v, m), s) in frame.iter_mut().zip(&self.mean).zip(&self.std) {
-                *v = (*v - m) / s;
-            }
-        }
-    }
+/// Statistics of `windows` (every frame of every window).
+pub fn fit_window_norm(windows: &Windows) -> WindowNorm {
+    Standardizer::fit(&windows.values, windows.per_finger, MIN_STD_COUNTS)
 }
 
 /// Normalised windows, `(N, W * n * 3)` row-major, handed out as `(B, W * n * 3)`
@@ -175,25 +141,5 @@ pub fn split_windows(
 
 /// Normalised copy of `windows` as a [`WindowSet`].
 pub fn window_set(windows: &Windows, norm: &WindowNorm) -> WindowSet {
-    let mut values = windows.values.clone();
-    norm.apply(&mut values);
-    WindowSet { width: windows.frames * windows.per_finger, values }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn normalisation_is_per_channel_with_a_floor() {
-        let mut w = Windows::new(1, 2);
-        // Channel 0 alternates 0 and 4 (mean 2, std 2); channel 1 is constant.
-        w.values = vec![0.0, 7.0, 4.0, 7.0];
-        let norm = WindowNorm::fit(&w);
-        assert_eq!(norm.mean, vec![2.0, 7.0]);
-        assert_eq!(norm.std, vec![2.0, 1.0]);
-        let mut v = vec![4.0, 8.0];
-        norm.apply(&mut v);
-        assert_eq!(v, vec![1.0, 1.0]);
-    }
+    WindowSet { width: windows.frames * windows.per_finger, values: norm.apply(&windows.values) }
 }

@@ -27,7 +27,9 @@ use tactalign_data::preprocess::{SignalConfig, Windows, process_episode};
 use tactalign_data::recording::{Dataset, Embodiment, Finger};
 
 use crate::checkpoint::{self, Artifacts, CONFIG_FILE, WEIGHTS_FILE};
-use crate::encoder::data::{NORMALIZATION_FILE, WindowNorm, layout_of, read_recordings, split_windows, window_set};
+use crate::encoder::data::{
+    NORMALIZATION_FILE, WindowNorm, fit_window_norm, layout_of, read_recordings, split_windows, window_set,
+};
 use crate::encoder::jepa::Jepa;
 use crate::encoder::model::TactileEncoder;
 use crate::encoder::tokens::TokenLayout;
@@ -79,7 +81,7 @@ pub fn train_encoder(
             path: datasets.first().cloned().unwrap_or_default(),
         });
     }
-    let norm = WindowNorm::fit(&train);
+    let norm = fit_window_norm(&train);
     let fingers = rec.datasets.first().map(|(_, d)| d.spec().sensor.fingers.clone()).unwrap_or_default();
     let spec = EncoderSpec {
         embodiment: rec.embodiment,
@@ -181,8 +183,7 @@ impl Encoder {
         let width = windows.frames * windows.per_finger;
         let mut out = Vec::with_capacity(windows.len() * self.latent_dim());
         for chunk in windows.values.chunks(ENCODE_BATCH * width.max(1)) {
-            let mut values = chunk.to_vec();
-            self.norm.apply(&mut values);
+            let values = self.norm.apply(chunk);
             let rows = values.len() / width.max(1);
             let x = Tensor::<2>::from_data(TensorData::new(values, [rows, width]), &self.device);
             let latent = self.model.online.forward(x).into_data();

@@ -21,7 +21,7 @@ use tactalign_data::preprocess::WindowIndex;
 use crate::error::{ModelError, Result};
 use crate::eval::emd::emd;
 use crate::latents::Latents;
-use crate::probe::Standardizer;
+use crate::norm::Standardizer;
 
 /// Share of each side's latents used by at least one pair.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -73,7 +73,7 @@ pub fn evaluate_alignment(
     if n == 0 || seeds == 0 {
         return Err(ModelError::config("samples", n, "needs at least one sample per side and one seed"));
     }
-    let std = Standardizer::fit(&robot.values, d);
+    let std = Standardizer::fit(&robot.values, d, 1e-6);
     let (h, g, r) = (std.apply(&human.values), std.apply(&aligned.values), std.apply(&robot.values));
     let pick = |values: &[f32], rows: &[usize]| -> Vec<f32> {
         rows.iter().flat_map(|&i| values[i * d..(i + 1) * d].iter().copied()).collect()

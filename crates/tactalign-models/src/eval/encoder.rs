@@ -24,7 +24,8 @@ use crate::encoder::Encoder;
 use crate::encoder::data::layout_of;
 use crate::error::{ModelError, Result};
 use crate::eval::{MeanStd, mean_std, mean_std_3};
-use crate::probe::{Probe, ProbeConfig, ProbeData, ProbeLoss, Standardizer, predict};
+use crate::norm::Standardizer;
+use crate::probe::{Probe, ProbeConfig, ProbeData, ProbeLoss, predict};
 use crate::train::fit;
 
 /// How the encoder is evaluated.
@@ -156,8 +157,7 @@ pub fn evaluate_encoder(
     let latents = encoder.encode_windows(&s.windows);
 
     // Reconstruction on the test windows, with the trained decoder.
-    let mut test_windows = rows(&s.windows.values, width, &s.test, true);
-    encoder.norm.apply(&mut test_windows);
+    let test_windows = encoder.norm.apply(&rows(&s.windows.values, width, &s.test, true));
     let n_test = test_windows.len() / width;
     let x = Tensor::<2>::from_data(TensorData::new(test_windows.clone(), [n_test, width]), device);
     let recon: Vec<f32> = encoder.jepa().reconstruct(x).into_data().iter::<f32>().collect();
@@ -173,8 +173,7 @@ pub fn evaluate_encoder(
     }
 
     // Probes: the latent, then the raw (normalised) window.
-    let mut raw = s.windows.values.clone();
-    encoder.norm.apply(&mut raw);
+    let raw = encoder.norm.apply(&s.windows.values);
     let inputs = [("latent", latents, d), ("raw_window", raw, width)];
     let force_train = rows(&s.force, 3, &s.test, false);
     let force_test = rows(&s.force, 3, &s.test, true);
@@ -186,7 +185,7 @@ pub fn evaluate_encoder(
     }
     let mut probes = Vec::new();
     for (name, features, dim) in inputs {
-        let standardizer = Standardizer::fit(&rows(&features, dim, &s.test, false), dim);
+        let standardizer = Standardizer::fit(&rows(&features, dim, &s.test, false), dim, 1e-6);
         let x_train = standardizer.apply(&rows(&features, dim, &s.test, false));
         let x_test = standardizer.apply(&rows(&features, dim, &s.test, true));
         let mut force_runs = Vec::new();

@@ -1,0 +1,65 @@
+//! Per-column standardisation `(v - mean[c]) / std[c]`, with statistics fitted on
+//! `(N, width)` row-major values in f64 and a floor on the std. Used for encoder
+//! windows (`normalization.json`, channels of one frame), probe features and
+//! latents (the flow's `standardizer.json`).
+
+use serde::{Deserialize, Serialize};
+
+/// Column means and standard deviations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Standardizer {
+    /// Column means.
+    pub mean: Vec<f32>,
+    /// Column standard deviations (population), at least the floor given to `fit`.
+    pub std: Vec<f32>,
+}
+
+impl Standardizer {
+    /// Statistics of `(N, width)` row-major values; no std below `min_std`.
+    pub fn fit(values: &[f32], width: usize, min_std: f32) -> Self {
+        let width = width.max(1);
+        let n = (values.len() / width).max(1) as f64;
+        let mut mean = vec![0.0_f64; width];
+        let mut sq = vec![0.0_f64; width];
+        for row in values.chunks_exact(width) {
+            for ((m, q), &v) in mean.iter_mut().zip(&mut sq).zip(row) {
+                *m += f64::from(v);
+                *q += f64::from(v) * f64::from(v);
+            }
+        }
+        let mean: Vec<f64> = mean.iter().map(|m| m / n).collect();
+        let std = sq.iter().zip(&mean).map(|(q, m)| ((q / n - m * m).max(0.0).sqrt() as f32).max(min_std)).collect();
+        Self { mean: mean.into_iter().map(|m| m as f32).collect(), std }
+    }
+
+    /// Standardises whole rows of `values` in place.
+    pub fn apply_in_place(&self, values: &mut [f32]) {
+        for row in values.chunks_exact_mut(self.mean.len().max(1)) {
+            for ((v, m), s) in row.iter_mut().zip(&self.mean).zip(&self.std) {
+                *v = (*v - m) / s;
+            }
+        }
+    }
+
+    /// Standardised copy of `values`.
+    pub fn apply(&self, values: &[f32]) -> Vec<f32> {
+        let mut out = values.to_vec();
+        self.apply_in_place(&mut out);
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn standardisation_is_per_column_with_a_floor() {
+        // Column 0 alternates 0 and 4 (mean 2, std 2); column 1 is constant.
+        let s = Standardizer::fit(&[0.0, 7.0, 4.0, 7.0], 2, 1.0);
+        assert_eq!(s.mean, vec![2.0, 7.0]);
+        assert_eq!(s.std, vec![2.0, 1.0]);
+        assert_eq!(s.apply(&[4.0, 8.0]), vec![1.0, 1.0]);
+    }
+}
