@@ -12,7 +12,7 @@ use clap::{Parser, Subcommand};
 use tactalign_data::lerobot::{WriteOptions, read_dataset, write_dataset};
 use tactalign_data::pairs::PairConfig;
 use tactalign_data::preprocess::SignalConfig;
-use tactalign_data::recording::Embodiment;
+use tactalign_data::recording::{Dataset, Embodiment};
 use tactalign_data::sample::sample_dataset;
 use tactalign_data::summary::summarize;
 use tactalign_models::align::flow::{Flow, FlowConfig, train_flow};
@@ -20,11 +20,15 @@ use tactalign_models::align::pairs::{load_pairs, pair_recordings, save_pairs};
 use tactalign_models::encoder::{Encoder, EncoderConfig, resume_spec, train_encoder};
 use tactalign_models::eval::alignment::evaluate_alignment;
 use tactalign_models::eval::encoder::{EncoderEvalConfig, evaluate_encoder};
+use tactalign_models::eval::policy::evaluate_policy;
 use tactalign_models::latents::Latents;
+use tactalign_models::policy::data::Source;
+use tactalign_models::policy::{Policy, PolicyConfig, PolicyInputs, PolicySpec, Variant, train_policy};
 use tactalign_models::probe::ProbeConfig;
 use tactalign_models::train::TrainConfig;
 use tactalign_models::{Backend, device};
 use tactalign_sim::synth::{MANIFEST, Manifest, Preset, SynthConfig, synth};
+use tactalign_sim::tasks::Task;
 
 /// TactAlign: tactile human-to-robot policy transfer.
 #[derive(Debug, Parser)]
@@ -225,6 +229,60 @@ enum Command {
         #[arg(long, default_value = "cpu")]
         device: Backend,
     },
+    /// Train an ACT policy for one task and variant on the benchmark's co-training
+    /// demonstrations (SPEC 1.6): `robot_only`, `no_tactile` (proprioception only),
+    /// `no_alignment` (raw glove latents) or `full` (glove latents through the flow).
+    /// Encoders and flow stay frozen: tactile variants read latents files.
+    TrainPolicy {
+        /// A benchmark directory (with `manifest.json`): its `cotrain` recordings of the task.
+        #[arg(long)]
+        data: PathBuf,
+        /// `pivoting`, `insertion`, `lid_closing` or `light_bulb`.
+        #[arg(long, value_parser = parse_task)]
+        task: Task,
+        /// `robot_only`, `no_tactile`, `no_alignment` or `full`.
+        #[arg(long)]
+        variant: Variant,
+        /// Latents of the robot co-training recording (`tactalign encode`); tactile variants.
+        #[arg(long)]
+        robot_latents: Option<PathBuf>,
+        /// Latents of the human co-training recording: raw (`tactalign encode`) for
+        /// `no_alignment`, aligned (`tactalign align`) for `full`.
+        #[arg(long)]
+        human_latents: Option<PathBuf>,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// Roll policies out in the benchmark: every object of the task, `--rollouts`
+    /// seeded rollouts each, with the robot's skin model. Merges the results into
+    /// `REPORT/policy.{json,md}` and plots a success and a failure per policy.
+    EvalPolicy {
+        /// Policy run directories (repeat the flag).
+        #[arg(long, required = true)]
+        policy: Vec<PathBuf>,
+        /// Report directory.
+        #[arg(long)]
+        report: PathBuf,
+        /// Rollouts per object.
+        #[arg(long, default_value_t = 10)]
+        rollouts: usize,
+        /// Seed of the rollouts' initial conditions (the same for every policy).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Robot encoder [default: the one the policy's robot latents came from].
+        #[arg(long)]
+        robot_encoder: Option<PathBuf>,
+        /// `cpu` or `cuda`.
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
+}
+
+fn parse_task(s: &str) -> Result<Task, String> {
+    Task::from_name(s).ok_or_else(|| {
+        let names: Vec<_> = Task::ALL.iter().map(|t| t.name()).collect();
+        format!("unknown task {s:?}, expected one of {}", names.join(", "))
+    })
 }
 
 /// What every training command takes.
@@ -451,6 +509,147 @@ fn eval_alignment_command(
     Ok(())
 }
 
+fn read_manifest(dir: &Path) -> anyhow::Result<Manifest> {
+    let path = dir.join(MANIFEST);
+    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("invalid {}", path.display()))
+}
+
+/// The `cotrain` recording of `task` by `embodiment` in a benchmark directory.
+fn cotrain_recording(dir: &Path, task: Task, embodiment: Embodiment) -> anyhow::Result<PathBuf> {
+    let manifest = read_manifest(dir)?;
+    manifest
+        .datasets
+        .iter()
+        .find(|d| d.role == "cotrain" && d.embodiment == embodiment && d.task.as_deref() == Some(task.name()))
+        .map(|d| dir.join(&d.path))
+        .with_context(|| {
+            format!("{} lists no {task} co-training recording of the {embodiment}", dir.join(MANIFEST).display())
+        })
+}
+
+fn train_policy_command(
+    w: &mut impl Write,
+    data: &Path,
+    task: Task,
+    variant: Variant,
+    [robot_latents, human_latents]: [Option<PathBuf>; 2],
+    run: &RunArgs,
+) -> anyhow::Result<()> {
+    let out = &run.out;
+    let cfg = if run.resume {
+        let (_, dir) = tactalign_models::checkpoint::last_checkpoint(out)?
+            .with_context(|| format!("nothing to resume in {}: no checkpoints/last", out.display()))?;
+        let path = dir.join("pretrained_model/config.json");
+        let spec: PolicySpec = tactalign_models::fs::read_json(&path)?;
+        spec.policy
+    } else {
+        let mut cfg = PolicyConfig::preset(run.preset);
+        run.apply(&mut cfg.train);
+        cfg
+    };
+    let flag = |given: &Option<PathBuf>, name: &str, what: &str| -> anyhow::Result<Option<(PathBuf, Latents)>> {
+        match given {
+            Some(path) if variant.uses_tactile() => Ok(Some((path.clone(), read_latents(path)?))),
+            Some(_) => {
+                eprintln!("note: ignoring --{name}: the {variant} variant reads no tactile latents");
+                Ok(None)
+            }
+            None if variant.uses_tactile() => anyhow::bail!("the {variant} variant needs --{name} ({what})"),
+            None => Ok(None),
+        }
+    };
+    let robot_path = cotrain_recording(data, task, Embodiment::Robot)?;
+    let robot_data =
+        read_dataset(&robot_path).with_context(|| format!("cannot read dataset {}", robot_path.display()))?;
+    let robot_lat = flag(&robot_latents, "robot-latents", "`tactalign encode` of the robot co-training recording")?;
+    let human = if variant.uses_human() {
+        let path = cotrain_recording(data, task, Embodiment::Human)?;
+        let dataset = read_dataset(&path).with_context(|| format!("cannot read dataset {}", path.display()))?;
+        let what = if variant == Variant::Full {
+            "the human co-training latents through the flow, `tactalign align`"
+        } else {
+            "raw latents of the human co-training recording, `tactalign encode`"
+        };
+        Some((path, dataset, flag(&human_latents, "human-latents", what)?))
+    } else {
+        if human_latents.is_some() {
+            eprintln!("note: ignoring --human-latents: the robot_only variant uses no human data");
+        }
+        None
+    };
+    let inputs = PolicyInputs {
+        robot: Some(source(&robot_path, &robot_data, &robot_lat)),
+        human: human.as_ref().map(|(p, d, l)| source(p, d, l)),
+    };
+    let started = std::time::Instant::now();
+    let policy = train_policy(&inputs, task, variant, &cfg, out, run.resume, &device(run.device)?)
+        .with_context(|| format!("cannot train the policy in {}", out.display()))?;
+    let samples: Vec<String> = policy.spec.samples.iter().map(|(e, n)| format!("{n} {e}")).collect();
+    writeln!(
+        w,
+        "trained the {task} {variant} policy on {} samples ({} steps) in {:.1} s",
+        samples.join(" + "),
+        cfg.train.steps,
+        started.elapsed().as_secs_f64()
+    )?;
+    writeln!(w, "checkpoint: {}", out.join("checkpoints/last/pretrained_model").display())?;
+    Ok(())
+}
+
+fn source<'a>(path: &'a Path, dataset: &'a Dataset, latents: &'a Option<(PathBuf, Latents)>) -> Source<'a> {
+    Source { dataset, path, latents: latents.as_ref().map(|(p, l)| (l, p.as_path())) }
+}
+
+fn eval_policy_command(
+    w: &mut impl Write,
+    policies: &[PathBuf],
+    report: &Path,
+    rollouts: usize,
+    seed: u64,
+    robot_encoder: Option<&Path>,
+    backend: Backend,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(rollouts > 0, "--rollouts must be at least 1");
+    let dev = device(backend)?;
+    let mut evals = Vec::new();
+    for path in policies {
+        let policy = Policy::load(path, &dev).with_context(|| format!("cannot load the policy {}", path.display()))?;
+        let encoder = match (
+            policy.network().uses_tactile(),
+            robot_encoder.map(Path::to_path_buf).or(policy.spec.robot_encoder.clone()),
+        ) {
+            (false, _) => None,
+            (true, Some(e)) => Some(
+                Encoder::load(&e, &dev).with_context(|| format!("cannot load the robot encoder {}", e.display()))?,
+            ),
+            (true, None) => anyhow::bail!("{} does not name its robot encoder; pass --robot-encoder", path.display()),
+        };
+        let bar = indicatif::ProgressBar::new(1);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} rollouts {elapsed}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar.set_message(format!("{} {}", policy.spec.task, policy.spec.variant));
+        let eval = evaluate_policy(&policy, encoder.as_ref(), rollouts, seed, &mut |done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        })
+        .with_context(|| format!("cannot roll out {}", path.display()))?;
+        bar.finish_and_clear();
+        let successes: usize = eval.objects.iter().map(|o| o.successes).sum();
+        let total: usize = eval.objects.iter().map(|o| o.rollouts).sum();
+        writeln!(w, "{} {:<13} {successes:>4}/{total:<4} successes", eval.task, eval.variant.name())?;
+        for o in &eval.objects {
+            writeln!(w, "  {:<12} {:<15} {}/{}", o.object, o.category.name(), o.successes, o.rollouts)?;
+        }
+        evals.push(eval);
+    }
+    let md = tactalign_report::policy::policy_report(report, &evals)?;
+    writeln!(w, "report: {}", md.display())?;
+    Ok(())
+}
+
 fn print_summary(w: &mut impl Write, dir: &Path, json: bool) -> anyhow::Result<()> {
     let dataset = read_dataset(dir).with_context(|| format!("cannot read dataset {}", dir.display()))?;
     let summary = summarize(&dataset, &SignalConfig::default());
@@ -529,6 +728,12 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
         Command::Align { flow, latents, out, device } => align_command(w, &flow, &latents, &out, device),
         Command::EvalAlignment { flow, human_latents, robot_latents, pairs, report, samples, seeds, device } => {
             eval_alignment_command(w, &flow, [&human_latents, &robot_latents, &pairs], &report, samples, seeds, device)
+        }
+        Command::TrainPolicy { data, task, variant, robot_latents, human_latents, run } => {
+            train_policy_command(w, &data, task, variant, [robot_latents, human_latents], &run)
+        }
+        Command::EvalPolicy { policy, report, rollouts, seed, robot_encoder, device } => {
+            eval_policy_command(w, &policy, &report, rollouts, seed, robot_encoder.as_deref(), device)
         }
         Command::EvalEncoder { encoder, dataset, report, preset, seeds, device } => {
             eval_encoder_command(w, &encoder, &dataset, report, preset, seeds, device)

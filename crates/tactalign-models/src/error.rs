@@ -56,6 +56,15 @@ pub enum ModelError {
         path: PathBuf,
     },
 
+    /// A run-time observation that does not fit the policy.
+    #[error("observation {field}: {reason}")]
+    Observation {
+        /// The observation's field (`tactile`, `fingertip_pos`, `wrist_pose`).
+        field: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+
     /// An error of the data layer (reading datasets, windows).
     #[error(transparent)]
     Data(#[from] tactalign_data::DataError),

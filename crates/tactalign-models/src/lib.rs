@@ -1,6 +1,6 @@
-//! Learned models of tactalign on burn: the tactile encoders, (later) the
-//! rectified flow and the policy, the one training loop they share, and the
-//! checkpoint layer.
+//! Learned models of tactalign on burn: the tactile encoders, the rectified
+//! flow and the ACT policy, the one training loop they share, the checkpoint
+//! layer, and the evaluations (closed-loop rollouts in the benchmark included).
 //!
 //! Model code is backend-agnostic (burn's `Tensor` on a `Device`); [`device`]
 //! picks the backend: burn's pure-Rust Flex CPU backend by default, CUDA with the
@@ -14,6 +14,7 @@ pub mod eval;
 pub mod fs;
 pub mod latents;
 pub mod norm;
+pub mod policy;
 pub mod probe;
 pub mod train;
 

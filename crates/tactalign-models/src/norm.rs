@@ -42,6 +42,15 @@ impl Standardizer {
         }
     }
 
+    /// Undoes [`Self::apply_in_place`] on whole rows of `values`.
+    pub fn unapply_in_place(&self, values: &mut [f32]) {
+        for row in values.chunks_exact_mut(self.mean.len().max(1)) {
+            for ((v, m), s) in row.iter_mut().zip(&self.mean).zip(&self.std) {
+                *v = *v * s + m;
+            }
+        }
+    }
+
     /// Standardised copy of `values`.
     pub fn apply(&self, values: &[f32]) -> Vec<f32> {
         let mut out = values.to_vec();

@@ -4,6 +4,7 @@
 //! - [`benchmark`]: what `tactalign synth` writes about the data it generated.
 //! - [`encoder`]: what `tactalign eval-encoder` measures about a tactile encoder.
 //! - [`alignment`]: what `tactalign eval-alignment` measures about the flow.
+//! - [`policy`]: what `tactalign eval-policy` measures in closed-loop rollouts.
 
 use std::path::PathBuf;
 
@@ -11,6 +12,7 @@ pub mod alignment;
 pub mod benchmark;
 pub mod encoder;
 pub mod plot;
+pub mod policy;
 
 /// What can go wrong writing a report.
 #[derive(Debug, thiserror::Error)]

@@ -69,7 +69,8 @@ pub struct Env {
     session: SkinSession,
     rng: ChaCha8Rng,
     steps: usize,
-    last_rotation: Rotation,
+    /// The last command: index fingertip position and canonical wrist rotation.
+    last_command: (Vector, Rotation),
 }
 
 impl Env {
@@ -94,7 +95,7 @@ impl Env {
         for (pos, frame) in tips {
             world.add_fingertip(hand.tip, pos, frame);
         }
-        Ok(Self { task, world, scene, hand, skin, session, rng, steps: 0, last_rotation: rotation })
+        Ok(Self { task, world, scene, hand, skin, session, rng, steps: 0, last_command: (index_pos, rotation) })
     }
 
     /// The session's recorded skin baseline, `[K * n * 3]`.
@@ -112,6 +113,22 @@ impl Env {
         self.world.time_s
     }
 
+    /// Longest episode of the task's scene, seconds (rollouts run this long).
+    pub fn time_limit_s(&self) -> f64 {
+        self.scene.time_limit_s()
+    }
+
+    /// The object's pose now: position (m) and rotation vector (rad).
+    pub fn object_pose(&self) -> [f32; 6] {
+        self.scene.object_pose(&self.world)
+    }
+
+    /// One robot frame now, without advancing time (the observation before the
+    /// first action).
+    pub fn observe(&mut self) -> Frame {
+        self.frame()
+    }
+
     /// Applies `action` for one control period and returns the frames observed.
     /// Wrist tasks: `[index x, y, z, wrist rotation vector]`.
     pub fn step(&mut self, action: &[f32]) -> Result<Vec<Frame>, EnvError> {
@@ -121,7 +138,7 @@ impl Env {
         }
         let index_pos = Vector::new(action[0], action[1], action[2]);
         let rotation = Rotation::from_scaled_axis(Vector::new(action[3], action[4], action[5]));
-        self.last_rotation = rotation;
+        self.last_command = (index_pos, rotation);
         let (_, tips) = place_fingers(self.scene.placements(), INDEX_SLOT, index_pos, rotation);
         for (k, (pos, frame)) in tips.into_iter().enumerate() {
             self.world.command(k, pos, frame);
@@ -134,13 +151,14 @@ impl Env {
             self.scene.observe_step(&self.world);
             self.steps += 1;
             if self.steps.is_multiple_of(steps_per_frame) {
-                frames.push(self.frame(index_pos));
+                frames.push(self.frame());
             }
         }
         Ok(frames)
     }
 
-    fn frame(&mut self, index_pos: Vector) -> Frame {
+    fn frame(&mut self) -> Frame {
+        let (index_pos, rotation) = self.last_command;
         let contacts: Vec<FingertipContact> = self.world.fingertips.iter().map(|f| f.contact()).collect();
         let mut tactile = Vec::new();
         let dt = 1.0 / ROBOT_FPS as f32;
@@ -154,8 +172,8 @@ impl Env {
                 [p.x, p.y, p.z]
             })
             .collect();
-        let (wrist, _) = place_fingers(self.scene.placements(), INDEX_SLOT, index_pos, self.last_rotation);
-        let r = (self.last_rotation * self.hand.wrist_offset).to_scaled_axis();
+        let (wrist, _) = place_fingers(self.scene.placements(), INDEX_SLOT, index_pos, rotation);
+        let r = (rotation * self.hand.wrist_offset).to_scaled_axis();
         Frame { tactile, fingertip_pos, wrist_pose: [wrist.x, wrist.y, wrist.z, r.x, r.y, r.z] }
     }
 

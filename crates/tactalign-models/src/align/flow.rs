@@ -312,9 +312,16 @@ impl Flow {
                 path: dir.join(STANDARDIZER_FILE),
             });
         }
-        let field =
-            checkpoint::load_weights(VelocityField::new(&spec.flow, spec.latent_dim, device), &dir.join(WEIGHTS_FILE))?;
-        Ok(Self { spec, std, field, device: device.clone() })
+        let flow = Self::init(spec, std, device);
+        let field = checkpoint::load_weights(flow.field, &dir.join(WEIGHTS_FILE))?;
+        Ok(Self { field, ..flow })
+    }
+
+    /// A flow of `spec` with freshly initialised weights (for latency benchmarks
+    /// and tests; [`Self::load`] for a trained one).
+    pub fn init(spec: FlowSpec, std: Standardizer, device: &Device) -> Self {
+        let field = VelocityField::new(&spec.flow, spec.latent_dim, device);
+        Self { spec, std, field, device: device.clone() }
     }
 
     /// The velocity network (inference copy).

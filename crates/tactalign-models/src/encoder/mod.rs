@@ -153,9 +153,16 @@ impl Encoder {
                 path: dir.join(NORMALIZATION_FILE),
             });
         }
+        let encoder = Self::init(spec, norm, device);
+        let model = checkpoint::load_weights(encoder.model, &dir.join(WEIGHTS_FILE))?;
+        Ok(Self { model, ..encoder })
+    }
+
+    /// An encoder of `spec` with freshly initialised weights (for latency
+    /// benchmarks and tests; [`Self::load`] for a trained one).
+    pub fn init(spec: EncoderSpec, norm: WindowNorm, device: &Device) -> Self {
         let model = Jepa::new(&spec.encoder, &spec.layout, device);
-        let model = checkpoint::load_weights(model, &dir.join(WEIGHTS_FILE))?;
-        Ok(Self { spec, norm, model, device: device.clone() })
+        Self { spec, norm, model, device: device.clone() }
     }
 
     /// `d`.

@@ -4,6 +4,7 @@
 pub mod alignment;
 pub mod emd;
 pub mod encoder;
+pub mod policy;
 
 use serde::{Deserialize, Serialize};
 

@@ -1,5 +1,6 @@
-//! The alignment stages on the tiny benchmark through the real CLI: encoders,
-//! latents of the alignment recordings, pseudo-pairs, the flow, aligned latents.
+//! The whole pipeline on the tiny benchmark through the real CLI: encoders,
+//! latents of the alignment recordings, pseudo-pairs, the flow, aligned latents,
+//! then the four policy variants and their closed-loop rollouts.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -18,7 +19,7 @@ fn ok(args: &[&str], cwd: &Path) -> String {
 }
 
 #[test]
-fn glove_latents_are_carried_into_the_robot_space() {
+fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     let dir = tempfile::tempdir().unwrap();
     let cwd = dir.path();
     ok(&["synth", "--preset", "tiny", "--out", "bench"], cwd);
@@ -128,4 +129,66 @@ fn glove_latents_are_carried_into_the_robot_space() {
     assert!(report["emd_before"].as_f64().unwrap() > report["emd_floor"].as_f64().unwrap());
     assert_eq!(report["n_pairs"].as_u64().unwrap() as usize, kept);
     assert!(report["pair_coverage"]["robot"].as_f64().unwrap() > 0.0);
+
+    // The policies: co-training latents, the four variants, rollouts.
+    for e in ["human", "robot"] {
+        ok(
+            &[
+                "encode",
+                "--encoder",
+                &format!("enc_{e}"),
+                "--dataset",
+                &format!("bench/cotrain_pivoting_{e}"),
+                "--out",
+                &format!("co_{e}.safetensors"),
+            ],
+            cwd,
+        );
+    }
+    ok(&["align", "--flow", "flow", "--latents", "co_human.safetensors", "--out", "co_aligned.safetensors"], cwd);
+    let train = |variant: &str, latents: &[&str]| {
+        let mut args = vec!["train-policy", "--data", "bench", "--task", "pivoting", "--variant", variant];
+        args.extend_from_slice(latents);
+        let out = format!("policy_{variant}");
+        args.extend_from_slice(&["--preset", "tiny", "--out", &out]);
+        tactalign(&args, cwd)
+    };
+    // Raw glove latents are refused for the full method, with the file named.
+    let out = train("full", &["--robot-latents", "co_robot.safetensors", "--human-latents", "co_human.safetensors"]);
+    let text = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(
+        !out.status.success() && text.contains("needs aligned glove latents") && text.contains("co_human"),
+        "{text}"
+    );
+    for (variant, latents) in [
+        ("robot_only", vec!["--robot-latents", "co_robot.safetensors"]),
+        ("no_tactile", vec![]),
+        ("no_alignment", vec!["--robot-latents", "co_robot.safetensors", "--human-latents", "co_human.safetensors"]),
+        ("full", vec!["--robot-latents", "co_robot.safetensors", "--human-latents", "co_aligned.safetensors"]),
+    ] {
+        let out = train(variant, &latents);
+        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(out.status.success() && text.contains(&format!("pivoting {variant} policy")), "{text}");
+    }
+    let mut args = vec!["eval-policy", "--report", "report", "--rollouts", "1"];
+    let dirs: Vec<String> =
+        ["robot_only", "no_tactile", "no_alignment", "full"].map(|v| format!("policy_{v}")).to_vec();
+    for d in &dirs {
+        args.extend_from_slice(&["--policy", d]);
+    }
+    ok(&args, cwd);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cwd.join("report/policy.json")).unwrap()).unwrap();
+    for variant in ["robot_only", "no_tactile", "no_alignment", "full"] {
+        let objects = report["tasks"]["pivoting"][variant].as_object().unwrap();
+        assert_eq!(objects.len(), 7, "{report}");
+        for o in objects.values() {
+            assert_eq!(o["rollouts"], 1);
+            assert!(o["success_rate"].as_f64().unwrap() <= 1.0);
+            assert!(o["category"].is_string());
+        }
+        assert!(report["averages"][variant]["success_rate"].as_f64().is_some(), "{report}");
+    }
+    let md = std::fs::read_to_string(cwd.join("report/policy.md")).unwrap();
+    assert!(md.contains("| pivoting / human_only |") && md.contains("TactAlign"), "{md}");
 }

@@ -1,0 +1,245 @@
+//! Policy training samples from demonstrations (SPEC 1.6).
+//!
+//! Every frame `t` of a demonstration of the task is one sample:
+//! - observation at `t`: the K tactile latents of the windows ending at `t`, the
+//!   (Savitzky–Golay smoothed) fingertip positions `[K * 3]` and the wrist rotation
+//!   vector `[3]`;
+//! - actions at `t, t + s, .., t + (C - 1) s`, where `s = fps / control_hz` frames
+//!   is one control period (human 3, robot 10 at 10 Hz), so that a chunk spans the
+//!   same time for both embodiments; steps past the episode's end repeat its last
+//!   action and are marked as padding.
+//!
+//! Human wrist rotations (observed and commanded) are right-multiplied by
+//! [`wrist_shift`], the constant rotation from the average human wrist orientation
+//! to the average robot one (SPEC 1.6).
+
+use std::path::Path;
+
+use glam::{Quat, Vec3};
+use tactalign_data::preprocess::{SignalConfig, WindowIndex, process_episode};
+use tactalign_data::recording::{Dataset, Episode};
+use tactalign_sim::tasks::Task;
+
+use crate::error::{ModelError, Result};
+use crate::latents::Latents;
+
+/// One embodiment's demonstrations and, for tactile policies, their latents.
+#[derive(Debug, Clone, Copy)]
+pub struct Source<'a> {
+    /// The co-training recording.
+    pub dataset: &'a Dataset,
+    /// Where it was read from.
+    pub path: &'a Path,
+    /// Its latents (`tactalign encode`, for the glove possibly `tactalign align`)
+    /// and their file, or `None` for a policy without tactile input.
+    pub latents: Option<(&'a Latents, &'a Path)>,
+}
+
+/// Samples in row-major arrays, unnormalised.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Samples {
+    /// `N`.
+    pub len: usize,
+    /// `(N, P)`: fingertip positions (m) and wrist rotation vector (rad).
+    pub proprio: Vec<f32>,
+    /// `(N, K * d)` tactile latents, empty without tactile input.
+    pub tactile: Vec<f32>,
+    /// `(N, C * A)` action chunks.
+    pub actions: Vec<f32>,
+    /// `(N, C)`, true at padded chunk steps.
+    pub pad: Vec<bool>,
+}
+
+impl Samples {
+    /// Appends `other`'s rows.
+    pub fn extend(&mut self, other: Samples) {
+        self.len += other.len;
+        self.proprio.extend(other.proprio);
+        self.tactile.extend(other.tactile);
+        self.actions.extend(other.actions);
+        self.pad.extend(other.pad);
+    }
+}
+
+/// Frames per control period at `fps` (at least 1).
+pub fn frame_stride(fps: u32, control_hz: u32) -> usize {
+    ((f64::from(fps) / f64::from(control_hz.max(1))).round() as usize).max(1)
+}
+
+fn quat(rotvec: &[f32]) -> Quat {
+    Quat::from_scaled_axis(Vec3::new(rotvec[0], rotvec[1], rotvec[2]))
+}
+
+fn rotvec(q: Quat) -> [f32; 3] {
+    q.to_scaled_axis().to_array()
+}
+
+/// `rotvec` right-multiplied by `shift`, as a rotation vector.
+pub fn shift_rotation(rotvec_in: &[f32], shift: Quat) -> [f32; 3] {
+    rotvec(quat(rotvec_in) * shift)
+}
+
+fn task_episodes<'a>(source: &Source<'a>, task: Task) -> Result<Vec<(usize, &'a Episode)>> {
+    let episodes: Vec<_> =
+        source.dataset.episodes().iter().enumerate().filter(|(_, e)| e.meta().task == task.name()).collect();
+    if episodes.is_empty() {
+        return Err(ModelError::Input {
+            reason: format!("meta/episodes: no episode of task {task}"),
+            path: source.path.into(),
+        });
+    }
+    Ok(episodes)
+}
+
+/// The average wrist orientation of `source`'s demonstrations of `task`: the
+/// normalised sum of their wrist quaternions, each on the first one's hemisphere.
+pub fn mean_wrist_rotation(source: &Source<'_>, task: Task) -> Result<Quat> {
+    let mut sum = glam::Vec4::ZERO;
+    let mut reference: Option<Quat> = None;
+    for (_, episode) in task_episodes(source, task)? {
+        for row in episode.columns().wrist_pose.rows() {
+            let q = quat(&row[3..6]);
+            let r = *reference.get_or_insert(q);
+            let v = glam::Vec4::from(q);
+            sum += if q.dot(r) < 0.0 { -v } else { v };
+        }
+    }
+    Ok(Quat::from_vec4(sum).normalize())
+}
+
+/// The rotation that carries the average human wrist orientation onto the
+/// average robot one: `human * shift = robot`.
+pub fn wrist_shift(human: Quat, robot: Quat) -> Quat {
+    (human.inverse() * robot).normalize()
+}
+
+/// Row of fingertip `k` at frame `t` of episode `e` in latents encoded from the
+/// whole dataset (`tactalign encode` writes every frame of every episode, frame
+/// by frame, fingertips in order).
+struct LatentRows<'a> {
+    latents: &'a Latents,
+    path: &'a Path,
+    episode_start: Vec<usize>,
+    fingers: usize,
+}
+
+impl<'a> LatentRows<'a> {
+    fn new(source: &Source<'_>, latents: &'a Latents, path: &'a Path) -> Result<Self> {
+        let spec = source.dataset.spec();
+        let fingers = spec.sensor.num_fingers();
+        let mut episode_start = Vec::with_capacity(source.dataset.episodes().len());
+        let mut rows = 0;
+        for episode in source.dataset.episodes() {
+            episode_start.push(rows);
+            rows += episode.len() * fingers;
+        }
+        let embodiment = latents.metadata.get("embodiment").map(String::as_str);
+        if embodiment.is_some_and(|e| e != spec.embodiment.name()) || latents.len() != rows {
+            return Err(ModelError::Input {
+                reason: format!(
+                    "latents: {} rows of {} latents, expected {rows} ({} frames x {fingers} fingertips of the {} dataset {}); \
+                     encode that dataset with `tactalign encode`",
+                    latents.len(),
+                    embodiment.unwrap_or("unknown"),
+                    source.dataset.num_frames(),
+                    spec.embodiment.name(),
+                    source.path.display()
+                ),
+                path: path.into(),
+            });
+        }
+        Ok(Self { latents, path, episode_start, fingers })
+    }
+
+    fn push(&self, e: usize, t: usize, out: &mut Vec<f32>) -> Result<()> {
+        for k in 0..self.fingers {
+            let row = self.episode_start[e] + t * self.fingers + k;
+            let expected = WindowIndex { episode: e as u32, frame: t as u32, finger: k as u8 };
+            match (self.latents.index.get(row), self.latents.row(row)) {
+                (Some(found), Some(values)) if *found == expected => out.extend_from_slice(values),
+                (found, _) => {
+                    return Err(ModelError::Input {
+                        reason: format!("latents: row {row} is {found:?}, expected {expected:?}"),
+                        path: self.path.into(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The samples of `source`'s demonstrations of `task` (see the module docs), wrist
+/// rotations right-multiplied by `shift` (identity for the robot).
+pub fn samples(source: &Source<'_>, task: Task, chunk: usize, shift: Quat) -> Result<Samples> {
+    let spec = source.dataset.spec();
+    let stride = frame_stride(spec.fps, task.control_hz());
+    let wrist_task = task != Task::LightBulb;
+    let expected = task.action_names();
+    if spec.action_names != expected {
+        return Err(ModelError::Input {
+            reason: format!(
+                "meta/info.json: action names {:?}, the {task} policy needs {expected:?}",
+                spec.action_names
+            ),
+            path: source.path.into(),
+        });
+    }
+    let rows = match source.latents {
+        Some((latents, path)) => Some(LatentRows::new(source, latents, path)?),
+        None => None,
+    };
+    let signal = SignalConfig::default();
+    let mut out = Samples::default();
+    for (e, episode) in task_episodes(source, task)? {
+        let processed = process_episode(spec, episode, &signal);
+        let actions = &episode.columns().action;
+        let frames = episode.len();
+        for t in 0..frames {
+            out.proprio.extend_from_slice(processed.fingertip_pos.row(t).unwrap_or_default());
+            let wrist = processed.wrist_pose.row(t).unwrap_or_default();
+            out.proprio.extend(shift_rotation(&wrist[3..6], shift));
+            if let Some(rows) = &rows {
+                rows.push(e, t, &mut out.tactile)?;
+            }
+            for j in 0..chunk {
+                let at = t + j * stride;
+                let row = actions.row(at.min(frames - 1)).unwrap_or_default();
+                if wrist_task {
+                    out.actions.extend_from_slice(&row[..3]);
+                    out.actions.extend(shift_rotation(&row[3..6], shift));
+                } else {
+                    out.actions.extend_from_slice(row);
+                }
+                out.pad.push(at >= frames);
+            }
+            out.len += 1;
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strides_are_one_control_period() {
+        assert_eq!(frame_stride(30, 10), 3);
+        assert_eq!(frame_stride(100, 10), 10);
+        assert_eq!(frame_stride(100, 30), 3);
+        assert_eq!(frame_stride(30, 30), 1);
+    }
+
+    #[test]
+    fn the_shift_carries_the_mean_human_wrist_onto_the_robots() {
+        let human = Quat::from_rotation_z(0.35) * Quat::from_rotation_x(-0.2);
+        let robot = Quat::from_rotation_y(0.1);
+        let shift = wrist_shift(human, robot);
+        let shifted = shift_rotation(&human.to_scaled_axis().to_array(), shift);
+        let expected = robot.to_scaled_axis().to_array();
+        for (a, b) in shifted.iter().zip(expected) {
+            assert!((a - b).abs() < 1e-5, "{shifted:?} vs {expected:?}");
+        }
+    }
+}

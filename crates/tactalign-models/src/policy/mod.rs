@@ -1,0 +1,405 @@
+//! The shared human-robot policy (SPEC 1.6; paper Sec. "Human to Robot Policy
+//! Learning"): ACT on the K tactile latents, fingertip positions and wrist
+//! rotation, co-trained on robot and human demonstrations.
+//!
+//! - [`act`]: the network and its loss;
+//! - [`data`]: samples from demonstrations (chunks at the control rate, the human
+//!   wrist shift);
+//! - [`runner`]: the real-time step on raw robot frames, with the chunk queue.
+//!
+//! The encoders and the flow stay frozen: the policy reads latents files
+//! (`tactalign encode`, and `tactalign align` for the full method's glove latents).
+//! The four [`Variant`]s of the paper differ only in what they are given.
+
+pub mod act;
+mod config;
+pub mod data;
+pub mod runner;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::tensor::{Bool, Device, Tensor, TensorData};
+pub use config::PolicyConfig;
+use glam::Quat;
+use serde::{Deserialize, Serialize};
+use tactalign_data::recording::SensorLayout;
+use tactalign_sim::tasks::Task;
+
+use crate::checkpoint::{self, Artifacts, CONFIG_FILE, WEIGHTS_FILE};
+use crate::error::{ModelError, Result};
+use crate::fs::read_json;
+use crate::norm::Standardizer;
+use crate::policy::act::{Act, ActBatch, ActDims};
+use crate::policy::data::{Samples, Source, mean_wrist_rotation, samples, wrist_shift};
+use crate::train::{Batches, fit, gather_rows};
+
+/// File of the policy's normalisation in `pretrained_model/`.
+pub const NORMALIZATION_FILE: &str = "normalization.json";
+
+/// The paper's policy variants (Tables 1-3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Variant {
+    /// Robot demonstrations only, with tactile latents.
+    RobotOnly,
+    /// Human and robot demonstrations, proprioception only.
+    NoTactile,
+    /// Human and robot demonstrations, raw glove latents.
+    NoAlignment,
+    /// Human and robot demonstrations, glove latents carried by the flow (TactAlign).
+    Full,
+}
+
+impl Variant {
+    /// All variants, in the paper's column order.
+    pub const ALL: [Variant; 4] = [Variant::RobotOnly, Variant::NoTactile, Variant::NoAlignment, Variant::Full];
+
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::RobotOnly => "robot_only",
+            Variant::NoTactile => "no_tactile",
+            Variant::NoAlignment => "no_alignment",
+            Variant::Full => "full",
+        }
+    }
+
+    /// The column heading of the paper's tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Variant::RobotOnly => "Robot only",
+            Variant::NoTactile => "w/o tactile",
+            Variant::NoAlignment => "w/o alignment",
+            Variant::Full => "TactAlign",
+        }
+    }
+
+    /// Whether human demonstrations take part.
+    pub fn uses_human(self) -> bool {
+        self != Variant::RobotOnly
+    }
+
+    /// Whether the policy sees tactile latents.
+    pub fn uses_tactile(self) -> bool {
+        self != Variant::NoTactile
+    }
+
+    /// Whether the glove latents must have been aligned (`Some(true)`), must not
+    /// have been (`Some(false)`), or are not used.
+    pub fn aligned_glove(self) -> Option<bool> {
+        match self {
+            Variant::NoAlignment => Some(false),
+            Variant::Full => Some(true),
+            Variant::RobotOnly | Variant::NoTactile => None,
+        }
+    }
+}
+
+impl std::fmt::Display for Variant {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Variant {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        Variant::ALL.into_iter().find(|v| v.name() == s).ok_or_else(|| {
+            let names: Vec<_> = Variant::ALL.iter().map(|v| v.name()).collect();
+            format!("unknown variant {s:?}, expected one of {}", names.join(", "))
+        })
+    }
+}
+
+/// Per-input standardisation; travels with the checkpoint (`normalization.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyNorm {
+    /// Proprioception, `P` columns.
+    pub proprio: Standardizer,
+    /// Tactile latents, `d` columns shared by the fingertips; `None` without tactile.
+    pub tactile: Option<Standardizer>,
+    /// Actions, `A` columns shared by the chunk steps.
+    pub action: Standardizer,
+}
+
+/// A policy checkpoint's `config.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicySpec {
+    /// The task.
+    pub task: Task,
+    /// Which variant.
+    pub variant: Variant,
+    /// Action dimensions (SPEC 1.6).
+    pub action_names: Vec<String>,
+    /// Fingertips `K`.
+    pub fingers: usize,
+    /// Tactile latent dimension `d`; 0 without tactile input.
+    pub latent_dim: usize,
+    /// Proprioception width `P = K * 3 + 3`.
+    pub proprio_dim: usize,
+    /// Quaternion `[x, y, z, w]` right-multiplied onto human wrist rotations.
+    pub wrist_shift: [f32; 4],
+    /// The robot encoder the robot latents came from (their `encoder` metadata):
+    /// rollouts encode the skin with it.
+    pub robot_encoder: Option<PathBuf>,
+    /// The robot's sensor layout (post-processing at run time).
+    pub robot_sensor: Option<SensorLayout>,
+    /// Inputs, as given: datasets and latents files.
+    pub inputs: Vec<PathBuf>,
+    /// Training samples per embodiment.
+    pub samples: BTreeMap<String, usize>,
+    /// Network and training.
+    pub policy: PolicyConfig,
+}
+
+/// Normalised samples handed out in batches.
+struct PolicyData {
+    samples: Samples,
+    dims: ActDims,
+    chunk: usize,
+}
+
+impl Batches for PolicyData {
+    type Batch = ActBatch;
+
+    fn len(&self) -> usize {
+        self.samples.len
+    }
+
+    fn batch(&self, indices: &[usize], device: &Device) -> ActBatch {
+        let s = &self.samples;
+        let (b, c, d) = (indices.len(), self.chunk, self.dims);
+        let tactile = (d.fingers > 0)
+            .then(|| gather_rows(&s.tactile, d.fingers * d.latent, indices, device).reshape([b, d.fingers, d.latent]));
+        let pad: Vec<bool> = indices.iter().flat_map(|&i| s.pad[i * c..(i + 1) * c].iter().copied()).collect();
+        ActBatch {
+            proprio: gather_rows(&s.proprio, d.proprio, indices, device),
+            tactile,
+            actions: gather_rows(&s.actions, c * d.action, indices, device).reshape([b, c, d.action]),
+            pad: Tensor::<2, Bool>::from_bool(TensorData::new(pad, [b, c]), device),
+        }
+    }
+}
+
+/// What [`train_policy`] learns from.
+#[derive(Debug, Clone, Copy)]
+pub struct PolicyInputs<'a> {
+    /// Robot co-training demonstrations (absent for human-only tasks).
+    pub robot: Option<Source<'a>>,
+    /// Human co-training demonstrations (absent for the robot-only variant).
+    pub human: Option<Source<'a>>,
+}
+
+fn check_inputs(inputs: &PolicyInputs<'_>, variant: Variant, run: &Path) -> Result<()> {
+    let refuse = |reason: String| Err(ModelError::Input { reason, path: run.into() });
+    if inputs.human.is_some() != variant.uses_human() {
+        return refuse(format!("the {variant} variant {} human demonstrations", need(variant.uses_human())));
+    }
+    if inputs.robot.is_none() && inputs.human.is_none() {
+        return refuse("no demonstrations given".into());
+    }
+    for source in [inputs.robot, inputs.human].into_iter().flatten() {
+        if source.latents.is_some() != variant.uses_tactile() {
+            return refuse(format!("the {variant} variant {} tactile latents", need(variant.uses_tactile())));
+        }
+    }
+    if let (Some((r, _)), Some((h, path))) =
+        (inputs.robot.and_then(|r| r.latents), inputs.human.and_then(|h| h.latents))
+        && r.dim != h.dim
+    {
+        return Err(ModelError::Input {
+            reason: format!("latents: dimension {} differs from the robot latents' {}", h.dim, r.dim),
+            path: path.into(),
+        });
+    }
+    if let (Some(want), Some((latents, path))) = (variant.aligned_glove(), inputs.human.and_then(|h| h.latents)) {
+        let aligned = latents.metadata.get("aligned").is_some_and(|v| v == "true");
+        if aligned != want {
+            return Err(ModelError::Input {
+                reason: format!(
+                    "the {variant} variant needs {} glove latents (`tactalign {}`)",
+                    if want { "aligned" } else { "raw" },
+                    if want { "align" } else { "encode" }
+                ),
+                path: path.into(),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn need(yes: bool) -> &'static str {
+    if yes { "needs" } else { "takes no" }
+}
+
+/// Trains the `variant` policy of `task` on `inputs`, writing checkpoints under
+/// `run` (`resume`: continue its last checkpoint, whose config must match).
+#[allow(clippy::too_many_arguments)]
+pub fn train_policy(
+    inputs: &PolicyInputs<'_>,
+    task: Task,
+    variant: Variant,
+    cfg: &PolicyConfig,
+    run: &Path,
+    resume: bool,
+    device: &Device,
+) -> Result<Policy> {
+    cfg.validate()?;
+    check_inputs(inputs, variant, run)?;
+    let shift = match (inputs.human, inputs.robot) {
+        (Some(h), Some(r)) => wrist_shift(mean_wrist_rotation(&h, task)?, mean_wrist_rotation(&r, task)?),
+        _ => Quat::IDENTITY,
+    };
+    let mut all = Samples::default();
+    let mut counts = BTreeMap::new();
+    let mut paths = Vec::new();
+    for (source, shift) in [(inputs.robot, Quat::IDENTITY), (inputs.human, shift)] {
+        let Some(source) = source else { continue };
+        let s = samples(&source, task, cfg.chunk, shift)?;
+        counts.insert(source.dataset.spec().embodiment.name().to_string(), s.len);
+        paths.push(source.path.to_path_buf());
+        paths.extend(source.latents.map(|(_, p)| p.to_path_buf()));
+        all.extend(s);
+    }
+    let Some(main) = inputs.robot.or(inputs.human) else {
+        return Err(ModelError::Input { reason: "no demonstrations given".into(), path: run.into() });
+    };
+    let first = main.dataset.spec();
+    let fingers = first.sensor.num_fingers();
+    let latent_dim = main.latents.map_or(0, |(l, _)| l.dim);
+    let dims = ActDims {
+        proprio: fingers * 3 + 3,
+        fingers: if latent_dim > 0 { fingers } else { 0 },
+        latent: latent_dim,
+        action: first.action_dim(),
+    };
+    let norm = PolicyNorm {
+        proprio: Standardizer::fit(&all.proprio, dims.proprio, 1e-3),
+        tactile: (latent_dim > 0).then(|| Standardizer::fit(&all.tactile, latent_dim, 1e-6)),
+        action: Standardizer::fit(&all.actions, dims.action, 1e-3),
+    };
+    norm.proprio.apply_in_place(&mut all.proprio);
+    if let Some(t) = &norm.tactile {
+        t.apply_in_place(&mut all.tactile);
+    }
+    norm.action.apply_in_place(&mut all.actions);
+
+    let robot_encoder =
+        inputs.robot.and_then(|r| r.latents).and_then(|(l, _)| l.metadata.get("encoder")).map(PathBuf::from);
+    let spec = PolicySpec {
+        task,
+        variant,
+        action_names: first.action_names.clone(),
+        fingers,
+        latent_dim,
+        proprio_dim: dims.proprio,
+        wrist_shift: shift.to_array(),
+        robot_encoder,
+        robot_sensor: inputs.robot.map(|r| r.dataset.spec().sensor.clone()),
+        inputs: paths,
+        samples: counts,
+        policy: cfg.clone(),
+    };
+    if resume {
+        let dir = checkpoint::last_checkpoint(run)?
+            .ok_or_else(|| ModelError::Input {
+                reason: "nothing to resume: no checkpoints/last".into(),
+                path: run.into(),
+            })?
+            .1;
+        let saved: PolicySpec = read_json(&dir.join(checkpoint::PRETRAINED_DIR).join(CONFIG_FILE))?;
+        if saved != spec {
+            return Err(ModelError::Input {
+                reason: "the inputs or config differ from the checkpoint's config.json; resume with those".into(),
+                path: run.into(),
+            });
+        }
+    }
+    let json_err = |source| ModelError::Json { source, path: run.into() };
+    let artifacts = Artifacts {
+        config: serde_json::to_value(&spec).map_err(json_err)?,
+        files: vec![(NORMALIZATION_FILE.into(), serde_json::to_vec_pretty(&norm).map_err(json_err)?)],
+    };
+    let train_device = device.clone().autodiff();
+    train_device.seed(cfg.train.seed);
+    let model = Act::new(cfg, dims, &train_device);
+    let data = PolicyData { samples: all, dims, chunk: cfg.chunk };
+    let model = fit(model, &data, None, &artifacts, &cfg.train, run, resume)?;
+    Ok(Policy { spec, norm, model: model.valid(), device: device.clone() })
+}
+
+/// A trained policy, ready to act.
+#[derive(Debug)]
+pub struct Policy {
+    /// What it was trained on and how.
+    pub spec: PolicySpec,
+    /// Input and output normalisation.
+    pub norm: PolicyNorm,
+    model: Act,
+    device: Device,
+}
+
+impl Policy {
+    /// Loads the policy that `path` names (run, checkpoint or `pretrained_model`).
+    pub fn load(path: &Path, device: &Device) -> Result<Self> {
+        let dir = checkpoint::resolve_pretrained(path)?;
+        let spec: PolicySpec = read_json(&dir.join(CONFIG_FILE))?;
+        spec.policy.validate()?;
+        let norm: PolicyNorm = read_json(&dir.join(NORMALIZATION_FILE))?;
+        let action = spec.action_names.len();
+        let tactile_ok = norm.tactile.as_ref().map_or(spec.latent_dim == 0, |t| t.mean.len() == spec.latent_dim);
+        if norm.proprio.mean.len() != spec.proprio_dim || norm.action.mean.len() != action || !tactile_ok {
+            return Err(ModelError::Input {
+                reason: format!(
+                    "proprio/tactile/action statistics do not have {}/{}/{action} columns",
+                    spec.proprio_dim, spec.latent_dim
+                ),
+                path: dir.join(NORMALIZATION_FILE),
+            });
+        }
+        let policy = Self::init(spec, norm, device);
+        let model = checkpoint::load_weights(policy.model, &dir.join(WEIGHTS_FILE))?;
+        Ok(Self { model, ..policy })
+    }
+
+    /// A policy of `spec` with freshly initialised weights (for latency benchmarks
+    /// and tests; [`Self::load`] for a trained one).
+    pub fn init(spec: PolicySpec, norm: PolicyNorm, device: &Device) -> Self {
+        let dims = ActDims {
+            proprio: spec.proprio_dim,
+            fingers: if spec.latent_dim > 0 { spec.fingers } else { 0 },
+            latent: spec.latent_dim,
+            action: spec.action_names.len(),
+        };
+        let model = Act::new(&spec.policy, dims, device);
+        Self { spec, norm, model, device: device.clone() }
+    }
+
+    /// The network (inference copy).
+    pub fn network(&self) -> &Act {
+        &self.model
+    }
+
+    /// The chunk of `C` actions `(C, A)` row-major for one observation: `proprio`
+    /// `[P]` (fingertip positions, wrist rotation vector) and, for tactile policies,
+    /// the K latents `[K * d]`.
+    pub fn act(&self, proprio: &[f32], tactile: Option<&[f32]>) -> Vec<f32> {
+        let p = self.norm.proprio.apply(proprio);
+        let proprio = Tensor::<2>::from_data(TensorData::new(p, [1, self.spec.proprio_dim]), &self.device);
+        let tactile = match (&self.norm.tactile, tactile) {
+            (Some(norm), Some(t)) => {
+                let t = norm.apply(t);
+                let shape = [1, self.spec.fingers, self.spec.latent_dim];
+                Some(Tensor::<3>::from_data(TensorData::new(t, shape), &self.device))
+            }
+            _ => None,
+        };
+        let mut chunk: Vec<f32> = self.model.act(proprio, tactile).into_data().iter::<f32>().collect();
+        self.norm.action.unapply_in_place(&mut chunk);
+        chunk
+    }
+}

@@ -1,0 +1,221 @@
+//! `report/policy.{json,md}` and rollout plots: what `tactalign eval-policy`
+//! measured (see [`tactalign_models::eval::policy`]).
+//!
+//! `policy.json` (SPEC 3): `tasks.<task>.<variant>.<object>` with `category`,
+//! `rollouts`, `successes`, `success_rate`; `averages.<variant>` with the mean
+//! success rate over objects, overall and per category. Evaluations of other
+//! (task, variant) pairs already in the file are kept, so variants can be
+//! evaluated one at a time.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use plotters::style::RGBColor;
+use serde::{Deserialize, Serialize};
+use tactalign_data::recording::ObjectCategory;
+use tactalign_models::eval::policy::{ObjectResult, PolicyEvaluation, Rollout};
+use tactalign_models::fs::write_atomic;
+use tactalign_models::policy::Variant;
+
+use crate::ReportError;
+use crate::plot::{HUMAN, ROBOT, THIRD, TimePanel, timeseries};
+
+/// Mean success rates of one variant over objects.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VariantAverage {
+    /// Over every evaluated object of every task.
+    pub success_rate: f64,
+    /// Per category, over the objects of that category.
+    pub by_category: BTreeMap<ObjectCategory, f64>,
+    /// Rollouts behind these figures.
+    pub rollouts: usize,
+}
+
+/// The contents of `policy.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PolicyReport {
+    /// `task -> variant -> object -> result`.
+    pub tasks: BTreeMap<String, BTreeMap<Variant, BTreeMap<String, ObjectResult>>>,
+    /// `variant -> averages`.
+    pub averages: BTreeMap<Variant, VariantAverage>,
+}
+
+impl PolicyReport {
+    /// Adds (or replaces) one evaluation and recomputes the averages.
+    pub fn insert(&mut self, eval: &PolicyEvaluation) {
+        let objects = eval.objects.iter().map(|o| (o.object.clone(), o.clone())).collect();
+        self.tasks.entry(eval.task.name().into()).or_default().insert(eval.variant, objects);
+        self.averages.clear();
+        for variant in Variant::ALL {
+            let results: Vec<&ObjectResult> =
+                self.tasks.values().filter_map(|t| t.get(&variant)).flat_map(|o| o.values()).collect();
+            if results.is_empty() {
+                continue;
+            }
+            let mean = |rs: &[&ObjectResult]| rs.iter().map(|r| r.success_rate).sum::<f64>() / rs.len().max(1) as f64;
+            let by_category = ObjectCategory::ALL
+                .into_iter()
+                .filter_map(|c| {
+                    let rs: Vec<_> = results.iter().copied().filter(|r| r.category == c).collect();
+                    (!rs.is_empty()).then(|| (c, mean(&rs)))
+                })
+                .collect();
+            let rollouts = results.iter().map(|r| r.rollouts).sum();
+            self.averages.insert(variant, VariantAverage { success_rate: mean(&results), by_category, rollouts });
+        }
+    }
+}
+
+fn pct(rate: f64) -> String {
+    format!("{:.0} %", 100.0 * rate)
+}
+
+fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
+    let variants: Vec<Variant> = Variant::ALL.into_iter().filter(|v| report.averages.contains_key(v)).collect();
+    let header = |first: &str| {
+        let names: Vec<&str> = variants.iter().map(|v| v.label()).collect();
+        format!("| {first} | {} |\n|---|{}\n", names.join(" | "), "---:|".repeat(variants.len()))
+    };
+    let mut s = String::from("# Policies: closed-loop success in the benchmark\n\n");
+    let _ = writeln!(
+        s,
+        "Success rate over rollouts per object (robot hand, skin sensor model, the task's control rate and \
+         actions per chunk), averaged over the objects of each category (layout of the paper's Tables 1-2).\n"
+    );
+    s.push_str(&header("task / objects"));
+    for (task, by_variant) in &report.tasks {
+        for category in ObjectCategory::ALL {
+            let cells: Vec<String> = variants
+                .iter()
+                .map(|v| {
+                    let rs: Vec<f64> = by_variant
+                        .get(v)
+                        .map(|o| o.values().filter(|r| r.category == category).map(|r| r.success_rate).collect())
+                        .unwrap_or_default();
+                    if rs.is_empty() { "–".into() } else { pct(rs.iter().sum::<f64>() / rs.len() as f64) }
+                })
+                .collect();
+            let _ = writeln!(s, "| {task} / {category} | {} |", cells.join(" | "));
+        }
+    }
+    let cells: Vec<String> = variants.iter().map(|v| pct(report.averages[v].success_rate)).collect();
+    let _ = writeln!(s, "| **average over objects** | {} |\n", cells.join(" | "));
+
+    let _ = writeln!(s, "## Per object (successes / rollouts)\n");
+    s.push_str(&header("task / object (category)"));
+    for (task, by_variant) in &report.tasks {
+        let mut objects: Vec<&ObjectResult> = by_variant.values().flat_map(|o| o.values()).collect();
+        objects.sort_by_key(|o| (o.category, o.object.clone()));
+        objects.dedup_by_key(|o| o.object.clone());
+        for object in objects {
+            let cells: Vec<String> = variants
+                .iter()
+                .map(|v| {
+                    by_variant
+                        .get(v)
+                        .and_then(|o| o.get(&object.object))
+                        .map_or("–".into(), |r| format!("{}/{}", r.successes, r.rollouts))
+                })
+                .collect();
+            let _ = writeln!(s, "| {task} / {} ({}) | {} |", object.object, object.category, cells.join(" | "));
+        }
+    }
+    if !plots.is_empty() {
+        let _ = writeln!(s, "\n## Rollouts\n");
+        for p in plots {
+            if let Some(name) = p.file_name().and_then(|n| n.to_str()) {
+                let _ = writeln!(s, "![{name}]({name})");
+            }
+        }
+    }
+    s
+}
+
+fn rollout_plot(path: &Path, eval: &PolicyEvaluation, r: &Rollout) -> Result<(), ReportError> {
+    let t = &r.trace.t_s;
+    let col = |f: &dyn Fn(usize) -> f32| (0..t.len()).map(f).collect::<Vec<f32>>();
+    let outcome = if r.success { "success" } else { "failure" };
+    let title =
+        |what: &str| format!("{} {} on {} (seed {}, {outcome}): {what}", eval.task, eval.variant, r.object, r.seed);
+    let colors = [ROBOT, HUMAN, THIRD, RGBColor(44, 160, 44)];
+    let names = ["thumb", "index", "middle", "ring"];
+    let panels = [
+        TimePanel {
+            title: title("index fingertip"),
+            x_label: "time [s]".into(),
+            y_label: "position [m]".into(),
+            t: t.clone(),
+            lines: (0..3)
+                .map(|a| (["x", "y", "z"][a].to_string(), col(&|i| r.trace.index_pos[i][a]), colors[a]))
+                .collect(),
+            shaded: Vec::new(),
+        },
+        TimePanel {
+            title: title("object"),
+            x_label: "time [s]".into(),
+            y_label: "z [m] / tilt [rad]".into(),
+            t: t.clone(),
+            lines: vec![
+                ("height z [m]".into(), col(&|i| r.trace.object_pose[i][2]), ROBOT),
+                (
+                    "rotation angle [rad]".into(),
+                    col(&|i| {
+                        let p = r.trace.object_pose[i];
+                        (p[3] * p[3] + p[4] * p[4] + p[5] * p[5]).sqrt()
+                    }),
+                    HUMAN,
+                ),
+            ],
+            shaded: Vec::new(),
+        },
+        TimePanel {
+            title: title("skin (baseline removed)"),
+            x_label: "time [s]".into(),
+            y_label: "norm [counts]".into(),
+            t: t.clone(),
+            lines: (0..r.trace.tactile_norm.first().map_or(0, Vec::len))
+                .map(|k| {
+                    (names.get(k).unwrap_or(&"?").to_string(), col(&|i| r.trace.tactile_norm[i][k]), colors[k % 4])
+                })
+                .collect(),
+            shaded: Vec::new(),
+        },
+    ];
+    timeseries(path, &panels)?;
+    Ok(())
+}
+
+/// Merges `evals` into `dir/policy.json`, rewrites `policy.md` and draws one plot
+/// per example rollout; returns the Markdown path.
+pub fn policy_report(dir: &Path, evals: &[PolicyEvaluation]) -> Result<PathBuf, ReportError> {
+    std::fs::create_dir_all(dir).map_err(|source| ReportError::Io { source, path: dir.into() })?;
+    let json_path = dir.join("policy.json");
+    let mut report: PolicyReport = match std::fs::read_to_string(&json_path) {
+        Ok(text) => {
+            serde_json::from_str(&text).map_err(|source| ReportError::Json { source, path: json_path.clone() })?
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => PolicyReport::default(),
+        Err(source) => return Err(ReportError::Io { source, path: json_path }),
+    };
+    for eval in evals {
+        report.insert(eval);
+        for r in &eval.examples {
+            let outcome = if r.success { "success" } else { "failure" };
+            rollout_plot(&dir.join(format!("rollout_{}_{}_{outcome}.png", eval.task, eval.variant)), eval, r)?;
+        }
+    }
+    let mut plots: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|source| ReportError::Io { source, path: dir.into() })?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("rollout_")))
+        .collect();
+    plots.sort();
+    let json = serde_json::to_string_pretty(&report)
+        .map_err(|source| ReportError::Json { source, path: json_path.clone() })?;
+    // Atomic: the file accumulates evaluations that took long to run.
+    write_atomic(&json_path, (json + "\n").as_bytes())?;
+    let md = dir.join("policy.md");
+    std::fs::write(&md, markdown(&report, &plots)).map_err(|source| ReportError::Io { source, path: md.clone() })?;
+    Ok(md)
+}
