@@ -1,11 +1,12 @@
 """Load what tactalign writes as safetensors with Python's `safetensors`.
 
-    python scripts/check_safetensors.py weights RUN/checkpoints/last/pretrained_model/model.safetensors
+    python scripts/check_safetensors.py weights ENCODER/checkpoints/last/pretrained_model/model.safetensors
+    python scripts/check_safetensors.py policy POLICY/checkpoints/last/pretrained_model/model.safetensors
     python scripts/check_safetensors.py latents LATENTS.safetensors
 
-`weights`: every tensor is finite float32 and the encoder's tensor names are
-present. `latents`: the four tensors of the latents contract (README) with
-matching row counts.
+`weights` / `policy`: every tensor is finite float32 and the encoder's (the
+policy's) tensor names are present. `latents`: the four tensors of the latents
+contract (README) with matching row counts.
 """
 
 import sys
@@ -15,13 +16,17 @@ from safetensors import safe_open
 from safetensors.numpy import load_file
 
 
-def check_weights(path):
+ENCODER_NAMES = ("online.pool.query", "online.pool.proj.weight", "online.embed.value.weight")
+POLICY_NAMES = ("queries", "head.weight", "vae.cls", "decoder.layers.0.cross_attn.query.weight")
+
+
+def check_weights(path, required=ENCODER_NAMES):
     tensors = load_file(path)
     assert tensors, f"{path}: no tensors"
     for name, t in tensors.items():
         assert t.dtype == np.float32, f"{path}: {name} is {t.dtype}"
         assert np.isfinite(t).all(), f"{path}: {name} holds non-finite values"
-    for name in ("online.pool.query", "online.pool.proj.weight", "online.embed.value.weight"):
+    for name in required:
         assert name in tensors, f"{path}: {name} missing (have {sorted(tensors)[:5]} ...)"
     print(f"{path}: {len(tensors)} tensors, {sum(t.size for t in tensors.values())} parameters")
 
@@ -42,4 +47,5 @@ def check_latents(path):
 
 if __name__ == "__main__":
     kind, path = sys.argv[1], sys.argv[2]
-    {"weights": check_weights, "latents": check_latents}[kind](path)
+    checks = {"weights": check_weights, "policy": lambda p: check_weights(p, POLICY_NAMES), "latents": check_latents}
+    checks[kind](path)

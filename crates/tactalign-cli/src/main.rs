@@ -20,7 +20,7 @@ use tactalign_models::align::pairs::{load_pairs, pair_recordings, save_pairs};
 use tactalign_models::encoder::{Encoder, EncoderConfig, resume_spec, train_encoder};
 use tactalign_models::eval::alignment::evaluate_alignment;
 use tactalign_models::eval::encoder::{EncoderEvalConfig, evaluate_encoder};
-use tactalign_models::eval::policy::evaluate_policy;
+use tactalign_models::eval::policy::{ObjectResult, evaluate_expert, evaluate_policy};
 use tactalign_models::latents::Latents;
 use tactalign_models::policy::data::Source;
 use tactalign_models::policy::{Policy, PolicyConfig, PolicyInputs, PolicySpec, Variant, train_policy};
@@ -272,6 +272,10 @@ enum Command {
         /// Robot encoder [default: the one the policy's robot latents came from].
         #[arg(long)]
         robot_encoder: Option<PathBuf>,
+        /// Also roll out the scripted robot demonstrator on the same seeds, as the
+        /// reference column.
+        #[arg(long)]
+        expert: bool,
         /// `cpu` or `cuda`.
         #[arg(long, default_value = "cpu")]
         device: Backend,
@@ -601,15 +605,43 @@ fn source<'a>(path: &'a Path, dataset: &'a Dataset, latents: &'a Option<(PathBuf
     Source { dataset, path, latents: latents.as_ref().map(|(p, l)| (l, p.as_path())) }
 }
 
+/// How `eval-policy` rolls out.
+#[derive(Debug, Clone, Copy)]
+struct Rollouts {
+    count: usize,
+    seed: u64,
+    expert: bool,
+}
+
+fn progress_bar(message: String) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(1);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} rollouts {elapsed}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.set_message(message);
+    bar
+}
+
+fn print_results(w: &mut impl Write, name: &str, objects: &[ObjectResult]) -> std::io::Result<()> {
+    let successes: usize = objects.iter().map(|o| o.successes).sum();
+    let total: usize = objects.iter().map(|o| o.rollouts).sum();
+    writeln!(w, "{name:<22} {successes:>4}/{total:<4} successes")?;
+    for o in objects {
+        writeln!(w, "  {:<12} {:<15} {}/{}", o.object, o.category.name(), o.successes, o.rollouts)?;
+    }
+    Ok(())
+}
+
 fn eval_policy_command(
     w: &mut impl Write,
     policies: &[PathBuf],
     report: &Path,
-    rollouts: usize,
-    seed: u64,
+    rollouts: Rollouts,
     robot_encoder: Option<&Path>,
     backend: Backend,
 ) -> anyhow::Result<()> {
+    let Rollouts { count: rollouts, seed, expert } = rollouts;
     anyhow::ensure!(rollouts > 0, "--rollouts must be at least 1");
     let dev = device(backend)?;
     let mut evals = Vec::new();
@@ -625,27 +657,32 @@ fn eval_policy_command(
             ),
             (true, None) => anyhow::bail!("{} does not name its robot encoder; pass --robot-encoder", path.display()),
         };
-        let bar = indicatif::ProgressBar::new(1);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} rollouts {elapsed}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        bar.set_message(format!("{} {}", policy.spec.task, policy.spec.variant));
+        let bar = progress_bar(format!("{} {}", policy.spec.task, policy.spec.variant));
         let eval = evaluate_policy(&policy, encoder.as_ref(), rollouts, seed, &mut |done, total| {
             bar.set_length(total as u64);
             bar.set_position(done as u64);
         })
         .with_context(|| format!("cannot roll out {}", path.display()))?;
         bar.finish_and_clear();
-        let successes: usize = eval.objects.iter().map(|o| o.successes).sum();
-        let total: usize = eval.objects.iter().map(|o| o.rollouts).sum();
-        writeln!(w, "{} {:<13} {successes:>4}/{total:<4} successes", eval.task, eval.variant.name())?;
-        for o in &eval.objects {
-            writeln!(w, "  {:<12} {:<15} {}/{}", o.object, o.category.name(), o.successes, o.rollouts)?;
-        }
+        print_results(w, &format!("{} {}", eval.task, eval.variant), &eval.objects)?;
         evals.push(eval);
     }
-    let md = tactalign_report::policy::policy_report(report, &evals)?;
+    let mut reference = Vec::new();
+    if expert {
+        let mut tasks: Vec<Task> = evals.iter().map(|e| e.task).collect();
+        tasks.dedup();
+        for task in tasks {
+            let bar = progress_bar(format!("{task} scripted demonstrator"));
+            let results = evaluate_expert(task, rollouts, seed, &mut |done, total| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            })?;
+            bar.finish_and_clear();
+            print_results(w, &format!("{task} scripted (ref.)"), &results)?;
+            reference.push((task, results));
+        }
+    }
+    let md = tactalign_report::policy::policy_report(report, &evals, &reference)?;
     writeln!(w, "report: {}", md.display())?;
     Ok(())
 }
@@ -732,8 +769,9 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
         Command::TrainPolicy { data, task, variant, robot_latents, human_latents, run } => {
             train_policy_command(w, &data, task, variant, [robot_latents, human_latents], &run)
         }
-        Command::EvalPolicy { policy, report, rollouts, seed, robot_encoder, device } => {
-            eval_policy_command(w, &policy, &report, rollouts, seed, robot_encoder.as_deref(), device)
+        Command::EvalPolicy { policy, report, rollouts, seed, robot_encoder, expert, device } => {
+            let rollouts = Rollouts { count: rollouts, seed, expert };
+            eval_policy_command(w, &policy, &report, rollouts, robot_encoder.as_deref(), device)
         }
         Command::EvalEncoder { encoder, dataset, report, preset, seeds, device } => {
             eval_encoder_command(w, &encoder, &dataset, report, preset, seeds, device)

@@ -170,7 +170,7 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
         let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
         assert!(out.status.success() && text.contains(&format!("pivoting {variant} policy")), "{text}");
     }
-    let mut args = vec!["eval-policy", "--report", "report", "--rollouts", "1"];
+    let mut args = vec!["eval-policy", "--report", "report", "--rollouts", "1", "--expert"];
     let dirs: Vec<String> =
         ["robot_only", "no_tactile", "no_alignment", "full"].map(|v| format!("policy_{v}")).to_vec();
     for d in &dirs {
@@ -189,6 +189,7 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
         }
         assert!(report["averages"][variant]["success_rate"].as_f64().is_some(), "{report}");
     }
+    assert_eq!(report["reference"]["pivoting"].as_object().unwrap().len(), 7, "{report}");
     let md = std::fs::read_to_string(cwd.join("report/policy.md")).unwrap();
     assert!(md.contains("| pivoting / human_only |") && md.contains("TactAlign"), "{md}");
 }

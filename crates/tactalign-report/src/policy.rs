@@ -17,6 +17,7 @@ use tactalign_data::recording::ObjectCategory;
 use tactalign_models::eval::policy::{ObjectResult, PolicyEvaluation, Rollout};
 use tactalign_models::fs::write_atomic;
 use tactalign_models::policy::Variant;
+use tactalign_sim::tasks::Task;
 
 use crate::ReportError;
 use crate::plot::{HUMAN, ROBOT, THIRD, TimePanel, timeseries};
@@ -30,6 +31,9 @@ pub struct VariantAverage {
     pub by_category: BTreeMap<ObjectCategory, f64>,
     /// Rollouts behind these figures.
     pub rollouts: usize,
+    /// Each trained policy's mean success rate over objects (one entry per
+    /// training seed and task).
+    pub per_policy: Vec<f64>,
 }
 
 /// The contents of `policy.json`.
@@ -39,13 +43,41 @@ pub struct PolicyReport {
     pub tasks: BTreeMap<String, BTreeMap<Variant, BTreeMap<String, ObjectResult>>>,
     /// `variant -> averages`.
     pub averages: BTreeMap<Variant, VariantAverage>,
+    /// `task -> object -> result` of the scripted robot demonstrator in the same
+    /// closed loop (`eval-policy --expert`): the reference, not a variant.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub reference: BTreeMap<String, BTreeMap<String, ObjectResult>>,
+    /// `task -> variant -> [rate]`: each evaluated policy's mean success over
+    /// objects (one entry per training seed).
+    #[serde(default)]
+    pub policies: BTreeMap<String, BTreeMap<Variant, Vec<f64>>>,
 }
 
 impl PolicyReport {
-    /// Adds (or replaces) one evaluation and recomputes the averages.
-    pub fn insert(&mut self, eval: &PolicyEvaluation) {
-        let objects = eval.objects.iter().map(|o| (o.object.clone(), o.clone())).collect();
-        self.tasks.entry(eval.task.name().into()).or_default().insert(eval.variant, objects);
+    /// Adds `evals`, replacing earlier results of the same (task, variant).
+    /// Several evaluations of one (task, variant), policies trained with different
+    /// seeds, are pooled: their rollouts and successes add up per object.
+    pub fn insert(&mut self, evals: &[PolicyEvaluation]) {
+        let mut fresh: BTreeMap<(String, Variant), Vec<&PolicyEvaluation>> = BTreeMap::new();
+        for eval in evals {
+            fresh.entry((eval.task.name().into(), eval.variant)).or_default().push(eval);
+        }
+        for ((task, variant), group) in fresh {
+            let mut objects: BTreeMap<String, ObjectResult> = BTreeMap::new();
+            for o in group.iter().flat_map(|e| &e.objects) {
+                let entry =
+                    objects.entry(o.object.clone()).or_insert(ObjectResult { rollouts: 0, successes: 0, ..o.clone() });
+                entry.rollouts += o.rollouts;
+                entry.successes += o.successes;
+                entry.success_rate = entry.successes as f64 / entry.rollouts.max(1) as f64;
+            }
+            let per_policy = group
+                .iter()
+                .map(|e| e.objects.iter().map(|o| o.success_rate).sum::<f64>() / e.objects.len().max(1) as f64)
+                .collect();
+            self.policies.entry(task.clone()).or_default().insert(variant, per_policy);
+            self.tasks.entry(task).or_default().insert(variant, objects);
+        }
         self.averages.clear();
         for variant in Variant::ALL {
             let results: Vec<&ObjectResult> =
@@ -62,7 +94,9 @@ impl PolicyReport {
                 })
                 .collect();
             let rollouts = results.iter().map(|r| r.rollouts).sum();
-            self.averages.insert(variant, VariantAverage { success_rate: mean(&results), by_category, rollouts });
+            let per_policy = self.policies.values().filter_map(|t| t.get(&variant)).flatten().copied().collect();
+            self.averages
+                .insert(variant, VariantAverage { success_rate: mean(&results), by_category, rollouts, per_policy });
         }
     }
 }
@@ -71,11 +105,32 @@ fn pct(rate: f64) -> String {
     format!("{:.0} %", 100.0 * rate)
 }
 
+/// The mean, with the spread over trained policies when there are several.
+fn average_cell(a: &VariantAverage) -> String {
+    let n = a.per_policy.len();
+    if n < 2 {
+        return pct(a.success_rate);
+    }
+    let mean = a.per_policy.iter().sum::<f64>() / n as f64;
+    let std = (a.per_policy.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    format!("{} (± {:.0} over {n} policies)", pct(a.success_rate), 100.0 * std)
+}
+
 fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
     let variants: Vec<Variant> = Variant::ALL.into_iter().filter(|v| report.averages.contains_key(v)).collect();
+    let with_reference = !report.reference.is_empty();
     let header = |first: &str| {
-        let names: Vec<&str> = variants.iter().map(|v| v.label()).collect();
-        format!("| {first} | {} |\n|---|{}\n", names.join(" | "), "---:|".repeat(variants.len()))
+        let mut names: Vec<&str> = variants.iter().map(|v| v.label()).collect();
+        if with_reference {
+            names.push("scripted (ref.)");
+        }
+        format!("| {first} | {} |\n|---|{}\n", names.join(" | "), "---:|".repeat(names.len()))
+    };
+    let category_rate = |objects: Option<&BTreeMap<String, ObjectResult>>, category| {
+        let rs: Vec<f64> = objects
+            .map(|o| o.values().filter(|r| r.category == category).map(|r| r.success_rate).collect())
+            .unwrap_or_default();
+        if rs.is_empty() { "–".into() } else { pct(rs.iter().sum::<f64>() / rs.len() as f64) }
     };
     let mut s = String::from("# Policies: closed-loop success in the benchmark\n\n");
     let _ = writeln!(
@@ -86,20 +141,18 @@ fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
     s.push_str(&header("task / objects"));
     for (task, by_variant) in &report.tasks {
         for category in ObjectCategory::ALL {
-            let cells: Vec<String> = variants
-                .iter()
-                .map(|v| {
-                    let rs: Vec<f64> = by_variant
-                        .get(v)
-                        .map(|o| o.values().filter(|r| r.category == category).map(|r| r.success_rate).collect())
-                        .unwrap_or_default();
-                    if rs.is_empty() { "–".into() } else { pct(rs.iter().sum::<f64>() / rs.len() as f64) }
-                })
-                .collect();
+            let mut cells: Vec<String> = variants.iter().map(|v| category_rate(by_variant.get(v), category)).collect();
+            if with_reference {
+                cells.push(category_rate(report.reference.get(task), category));
+            }
             let _ = writeln!(s, "| {task} / {category} | {} |", cells.join(" | "));
         }
     }
-    let cells: Vec<String> = variants.iter().map(|v| pct(report.averages[v].success_rate)).collect();
+    let mut cells: Vec<String> = variants.iter().map(|v| average_cell(&report.averages[v])).collect();
+    if with_reference {
+        let rs: Vec<f64> = report.reference.values().flat_map(|o| o.values()).map(|r| r.success_rate).collect();
+        cells.push(pct(rs.iter().sum::<f64>() / rs.len().max(1) as f64));
+    }
     let _ = writeln!(s, "| **average over objects** | {} |\n", cells.join(" | "));
 
     let _ = writeln!(s, "## Per object (successes / rollouts)\n");
@@ -109,15 +162,14 @@ fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
         objects.sort_by_key(|o| (o.category, o.object.clone()));
         objects.dedup_by_key(|o| o.object.clone());
         for object in objects {
-            let cells: Vec<String> = variants
-                .iter()
-                .map(|v| {
-                    by_variant
-                        .get(v)
-                        .and_then(|o| o.get(&object.object))
-                        .map_or("–".into(), |r| format!("{}/{}", r.successes, r.rollouts))
-                })
-                .collect();
+            let count = |o: Option<&BTreeMap<String, ObjectResult>>| {
+                o.and_then(|o| o.get(&object.object))
+                    .map_or("–".into(), |r| format!("{}/{}", r.successes, r.rollouts))
+            };
+            let mut cells: Vec<String> = variants.iter().map(|v| count(by_variant.get(v))).collect();
+            if with_reference {
+                cells.push(count(report.reference.get(task)));
+            }
             let _ = writeln!(s, "| {task} / {} ({}) | {} |", object.object, object.category, cells.join(" | "));
         }
     }
@@ -186,9 +238,14 @@ fn rollout_plot(path: &Path, eval: &PolicyEvaluation, r: &Rollout) -> Result<(),
     Ok(())
 }
 
-/// Merges `evals` into `dir/policy.json`, rewrites `policy.md` and draws one plot
-/// per example rollout; returns the Markdown path.
-pub fn policy_report(dir: &Path, evals: &[PolicyEvaluation]) -> Result<PathBuf, ReportError> {
+/// Merges `evals` (and the scripted demonstrator's `reference` results per task)
+/// into `dir/policy.json`, rewrites `policy.md` and draws one plot per example
+/// rollout; returns the Markdown path.
+pub fn policy_report(
+    dir: &Path,
+    evals: &[PolicyEvaluation],
+    reference: &[(Task, Vec<ObjectResult>)],
+) -> Result<PathBuf, ReportError> {
     std::fs::create_dir_all(dir).map_err(|source| ReportError::Io { source, path: dir.into() })?;
     let json_path = dir.join("policy.json");
     let mut report: PolicyReport = match std::fs::read_to_string(&json_path) {
@@ -198,12 +255,15 @@ pub fn policy_report(dir: &Path, evals: &[PolicyEvaluation]) -> Result<PathBuf, 
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => PolicyReport::default(),
         Err(source) => return Err(ReportError::Io { source, path: json_path }),
     };
+    report.insert(evals);
     for eval in evals {
-        report.insert(eval);
         for r in &eval.examples {
             let outcome = if r.success { "success" } else { "failure" };
             rollout_plot(&dir.join(format!("rollout_{}_{}_{outcome}.png", eval.task, eval.variant)), eval, r)?;
         }
+    }
+    for (task, results) in reference {
+        report.reference.insert(task.name().into(), results.iter().map(|r| (r.object.clone(), r.clone())).collect());
     }
     let mut plots: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|source| ReportError::Io { source, path: dir.into() })?
@@ -218,4 +278,40 @@ pub fn policy_report(dir: &Path, evals: &[PolicyEvaluation]) -> Result<PathBuf, 
     let md = dir.join("policy.md");
     std::fs::write(&md, markdown(&report, &plots)).map_err(|source| ReportError::Io { source, path: md.clone() })?;
     Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn eval(variant: Variant, successes: [usize; 2]) -> PolicyEvaluation {
+        let objects = [("cheezit", ObjectCategory::SeenByBoth), ("tape", ObjectCategory::UnseenByBoth)]
+            .iter()
+            .zip(successes)
+            .map(|(&(object, category), successes)| ObjectResult {
+                object: object.into(),
+                category,
+                rollouts: 10,
+                successes,
+                success_rate: successes as f64 / 10.0,
+            })
+            .collect();
+        PolicyEvaluation { task: Task::Pivoting, variant, objects, examples: Vec::new() }
+    }
+
+    #[test]
+    fn policies_of_one_variant_pool_and_a_later_evaluation_replaces_them() {
+        let mut report = PolicyReport::default();
+        report.insert(&[eval(Variant::Full, [10, 0]), eval(Variant::Full, [8, 2]), eval(Variant::RobotOnly, [10, 0])]);
+        let full = &report.tasks["pivoting"][&Variant::Full];
+        assert_eq!((full["cheezit"].successes, full["cheezit"].rollouts), (18, 20));
+        let avg = &report.averages[&Variant::Full];
+        assert!((avg.success_rate - 0.5).abs() < 1e-12 && avg.per_policy == vec![0.5, 0.5]);
+        assert_eq!(avg.by_category[&ObjectCategory::UnseenByBoth], 0.1);
+        report.insert(&[eval(Variant::Full, [0, 0])]);
+        assert_eq!(report.tasks["pivoting"][&Variant::Full]["cheezit"].rollouts, 10);
+        assert_eq!(report.averages[&Variant::RobotOnly].rollouts, 20);
+        let text = serde_json::to_string(&report).unwrap();
+        assert_eq!(serde_json::from_str::<PolicyReport>(&text).unwrap(), report);
+    }
 }

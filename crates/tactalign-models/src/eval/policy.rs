@@ -118,6 +118,31 @@ pub fn rollout(policy: &Policy, encoder: Option<&Encoder>, object: &ObjectSpec, 
     Ok(Rollout { object: object.name.into(), category: object.category, seed, success: env.success(), trace })
 }
 
+/// The scripted robot demonstrator in the same closed loop (the reference a
+/// policy is measured against): it reads the fingertips' contacts, and once done
+/// holds its last command until the time limit.
+pub fn rollout_expert(task: Task, object: &ObjectSpec, seed: u64) -> Result<Rollout> {
+    let mut env = Env::reset(task, object, seed).map_err(|e| env_error(&e))?;
+    let baseline = env.baseline().to_vec();
+    let mut trace = RolloutTrace::default();
+    let first = env.observe();
+    let fingers = first.fingertip_pos.len() / 3;
+    record(&mut trace, &env, &first, &baseline, fingers);
+    let mut last = None;
+    let steps = (env.time_limit_s() * f64::from(task.control_hz())).round() as usize;
+    for _ in 0..steps {
+        let action = match env.expert_action() {
+            Some(a) => last.insert(a).clone(),
+            None => last.clone().unwrap_or_default(),
+        };
+        let frames = env.step(&action).map_err(|e| env_error(&e))?;
+        if let Some(frame) = frames.last() {
+            record(&mut trace, &env, frame, &baseline, fingers);
+        }
+    }
+    Ok(Rollout { object: object.name.into(), category: object.category, seed, success: env.success(), trace })
+}
+
 /// The seed of rollout `i` on the `o`-th object of the task.
 pub fn rollout_seed(seed: u64, o: usize, i: usize) -> u64 {
     seed.wrapping_mul(1_000_003).wrapping_add((o * 1000 + i) as u64)
@@ -132,7 +157,31 @@ pub fn evaluate_policy(
     seed: u64,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<PolicyEvaluation> {
-    let task = policy.spec.task;
+    let (objects, examples) = evaluate(policy.spec.task, rollouts, seed, progress, &mut |object, seed| {
+        rollout(policy, encoder, object, seed)
+    })?;
+    Ok(PolicyEvaluation { task: policy.spec.task, variant: policy.spec.variant, objects, examples })
+}
+
+/// [`rollout_expert`] on every object of `task`, seeded as [`evaluate_policy`].
+pub fn evaluate_expert(
+    task: Task,
+    rollouts: usize,
+    seed: u64,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Vec<ObjectResult>> {
+    Ok(evaluate(task, rollouts, seed, progress, &mut |object, seed| rollout_expert(task, object, seed))?.0)
+}
+
+type RolloutFn<'a> = dyn FnMut(&ObjectSpec, u64) -> Result<Rollout> + 'a;
+
+fn evaluate(
+    task: Task,
+    rollouts: usize,
+    seed: u64,
+    progress: &mut dyn FnMut(usize, usize),
+    run: &mut RolloutFn<'_>,
+) -> Result<(Vec<ObjectResult>, Vec<Rollout>)> {
     let objects: Vec<&ObjectSpec> = objects_of(task).collect();
     let total = objects.len() * rollouts;
     let mut results = Vec::new();
@@ -140,7 +189,7 @@ pub fn evaluate_policy(
     for (o, object) in objects.iter().enumerate() {
         let mut successes = 0;
         for i in 0..rollouts {
-            let r = rollout(policy, encoder, object, rollout_seed(seed, o, i))?;
+            let r = run(object, rollout_seed(seed, o, i))?;
             successes += usize::from(r.success);
             if !examples.iter().any(|e| e.success == r.success) {
                 examples.push(r);
@@ -155,5 +204,5 @@ pub fn evaluate_policy(
             success_rate: successes as f64 / rollouts.max(1) as f64,
         });
     }
-    Ok(PolicyEvaluation { task, variant: policy.spec.variant, objects: results, examples })
+    Ok((results, examples))
 }
