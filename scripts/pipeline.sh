@@ -51,5 +51,5 @@ for v in robot_only no_tactile no_alignment full; do
     ${latents[$v]} --preset "$preset" --out "$out/policy_${task}_$v"
   policies+=(--policy "$out/policy_${task}_$v")
 done
-echo "== tactalign eval-policy ${policies[*]} --report $out/report"
-"$bin" eval-policy "${policies[@]}" --report "$out/report"
+echo "== tactalign eval-policy ${policies[*]} --report $out/report --expert"
+"$bin" eval-policy "${policies[@]}" --report "$out/report" --expert

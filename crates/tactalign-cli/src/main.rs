@@ -12,7 +12,7 @@ use clap::{Parser, Subcommand};
 use tactalign_data::lerobot::{WriteOptions, read_dataset, write_dataset};
 use tactalign_data::pairs::PairConfig;
 use tactalign_data::preprocess::SignalConfig;
-use tactalign_data::recording::{Dataset, Embodiment};
+use tactalign_data::recording::{Dataset, Embodiment, Finger};
 use tactalign_data::sample::sample_dataset;
 use tactalign_data::summary::summarize;
 use tactalign_models::align::flow::{Flow, FlowConfig, train_flow};
@@ -250,6 +250,11 @@ enum Command {
         /// `no_alignment`, aligned (`tactalign align`) for `full`.
         #[arg(long)]
         human_latents: Option<PathBuf>,
+        /// Fingertips whose touch and position the policy reads, comma-separated
+        /// [default: all four, SPEC 1.6]. The paper's appendix uses `index` for
+        /// pivoting and `thumb,index,middle` for insertion.
+        #[arg(long, value_delimiter = ',', value_parser = parse_finger)]
+        fingers: Vec<Finger>,
         #[command(flatten)]
         run: RunArgs,
     },
@@ -280,6 +285,13 @@ enum Command {
         #[arg(long, default_value = "cpu")]
         device: Backend,
     },
+}
+
+fn parse_finger(s: &str) -> Result<Finger, String> {
+    Finger::ALL.into_iter().find(|f| f.name() == s).ok_or_else(|| {
+        let names: Vec<_> = Finger::ALL.iter().map(|f| f.name()).collect();
+        format!("unknown finger {s:?}, expected one of {}", names.join(", "))
+    })
 }
 
 fn parse_task(s: &str) -> Result<Task, String> {
@@ -535,22 +547,21 @@ fn cotrain_recording(dir: &Path, task: Task, embodiment: Embodiment) -> anyhow::
 fn train_policy_command(
     w: &mut impl Write,
     data: &Path,
-    task: Task,
-    variant: Variant,
+    (task, variant, fingers): (Task, Variant, &[Finger]),
     [robot_latents, human_latents]: [Option<PathBuf>; 2],
     run: &RunArgs,
 ) -> anyhow::Result<()> {
     let out = &run.out;
-    let cfg = if run.resume {
+    let (cfg, fingers) = if run.resume {
         let (_, dir) = tactalign_models::checkpoint::last_checkpoint(out)?
             .with_context(|| format!("nothing to resume in {}: no checkpoints/last", out.display()))?;
         let path = dir.join("pretrained_model/config.json");
         let spec: PolicySpec = tactalign_models::fs::read_json(&path)?;
-        spec.policy
+        (spec.policy, spec.fingers)
     } else {
         let mut cfg = PolicyConfig::preset(run.preset);
         run.apply(&mut cfg.train);
-        cfg
+        (cfg, fingers.to_vec())
     };
     let flag = |given: &Option<PathBuf>, name: &str, what: &str| -> anyhow::Result<Option<(PathBuf, Latents)>> {
         match given {
@@ -587,7 +598,7 @@ fn train_policy_command(
         human: human.as_ref().map(|(p, d, l)| source(p, d, l)),
     };
     let started = std::time::Instant::now();
-    let policy = train_policy(&inputs, task, variant, &cfg, out, run.resume, &device(run.device)?)
+    let policy = train_policy(&inputs, task, variant, &fingers, &cfg, out, run.resume, &device(run.device)?)
         .with_context(|| format!("cannot train the policy in {}", out.display()))?;
     let samples: Vec<String> = policy.spec.samples.iter().map(|(e, n)| format!("{n} {e}")).collect();
     writeln!(
@@ -766,8 +777,9 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
         Command::EvalAlignment { flow, human_latents, robot_latents, pairs, report, samples, seeds, device } => {
             eval_alignment_command(w, &flow, [&human_latents, &robot_latents, &pairs], &report, samples, seeds, device)
         }
-        Command::TrainPolicy { data, task, variant, robot_latents, human_latents, run } => {
-            train_policy_command(w, &data, task, variant, [robot_latents, human_latents], &run)
+        Command::TrainPolicy { data, task, variant, robot_latents, human_latents, fingers, run } => {
+            let fingers = if fingers.is_empty() { Finger::ALL.to_vec() } else { fingers };
+            train_policy_command(w, &data, (task, variant, &fingers), [robot_latents, human_latents], &run)
         }
         Command::EvalPolicy { policy, report, rollouts, seed, robot_encoder, expert, device } => {
             let rollouts = Rollouts { count: rollouts, seed, expert };

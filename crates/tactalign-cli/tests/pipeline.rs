@@ -170,6 +170,34 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
         let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
         assert!(out.status.success() && text.contains(&format!("pivoting {variant} policy")), "{text}");
     }
+    // The paper's pivoting inputs: the index fingertip alone.
+    let out = tactalign(
+        &[
+            "train-policy",
+            "--data",
+            "bench",
+            "--task",
+            "pivoting",
+            "--variant",
+            "full",
+            "--fingers",
+            "index",
+            "--robot-latents",
+            "co_robot.safetensors",
+            "--human-latents",
+            "co_aligned.safetensors",
+            "--preset",
+            "tiny",
+            "--out",
+            "policy_index",
+        ],
+        cwd,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let config =
+        std::fs::read_to_string(cwd.join("policy_index/checkpoints/last/pretrained_model/config.json")).unwrap();
+    let config: serde_json::Value = serde_json::from_str(&config).unwrap();
+    assert_eq!((config["fingers"].clone(), config["proprio_dim"].clone()), (serde_json::json!(["index"]), 6.into()));
     let mut args = vec!["eval-policy", "--report", "report", "--rollouts", "1", "--expert"];
     let dirs: Vec<String> =
         ["robot_only", "no_tactile", "no_alignment", "full"].map(|v| format!("policy_{v}")).to_vec();

@@ -62,7 +62,8 @@ fn main() {
         task,
         variant: Variant::Full,
         action_names: action.clone(),
-        fingers: 4,
+        // Four fingertips (lid closing's inputs; pivoting reads the index alone).
+        fingers: Finger::ALL.to_vec(),
         latent_dim: d,
         proprio_dim: 15,
         wrist_shift: [0.0, 0.0, 0.0, 1.0],

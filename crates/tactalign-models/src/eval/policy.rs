@@ -103,7 +103,8 @@ pub fn rollout(policy: &Policy, encoder: Option<&Encoder>, object: &ObjectSpec, 
     let mut trace = RolloutTrace::default();
     let first = env.observe();
     runner.observe(&first)?;
-    record(&mut trace, &env, &first, &baseline, policy.spec.fingers);
+    let fingers = first.fingertip_pos.len() / 3;
+    record(&mut trace, &env, &first, &baseline, fingers);
     let steps = (env.time_limit_s() * f64::from(task.control_hz())).round() as usize;
     for _ in 0..steps {
         let action = runner.next_action()?;
@@ -112,7 +113,7 @@ pub fn rollout(policy: &Policy, encoder: Option<&Encoder>, object: &ObjectSpec, 
             runner.observe(frame)?;
         }
         if let Some(last) = frames.last() {
-            record(&mut trace, &env, last, &baseline, policy.spec.fingers);
+            record(&mut trace, &env, last, &baseline, fingers);
         }
     }
     Ok(Rollout { object: object.name.into(), category: object.category, seed, success: env.success(), trace })

@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! training only:  [CLS, proprio, a_1 .. a_C] ─► VAE encoder ─► CLS ─► (mu, log sigma^2) ─► z
-//! policy:         [z, proprio, tactile_1 .. tactile_K] ─► encoder ─► memory
+//! policy:         [z, proprio, tactile_1 .. tactile_F] ─► encoder ─► memory
 //!                 C learned queries ─► decoder (cross-attends to memory) ─► a_1 .. a_C
 //! ```
 //!
@@ -34,9 +34,9 @@ use crate::train::{Objective, StepOutput};
 /// What the policy sees and does, in numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ActDims {
-    /// Proprioception: fingertip positions and wrist rotation vector, `K * 3 + 3`.
+    /// Proprioception: the policy's fingertip positions and the wrist rotation vector, `F * 3 + 3`.
     pub proprio: usize,
-    /// Tactile tokens, one per fingertip (0 without tactile input).
+    /// Tactile tokens `F`, one per fingertip the policy reads (0 without tactile input).
     pub fingers: usize,
     /// Tactile latent dimension `d` (ignored without tactile input).
     pub latent: usize,
@@ -116,7 +116,7 @@ pub struct Act {
     pub proprio: Linear,
     /// Each fingertip's tactile latent to a token (absent without tactile input).
     pub tactile: Option<Linear>,
-    /// Positional embeddings of `[z, proprio, tactile_1 .. tactile_K]`.
+    /// Positional embeddings of `[z, proprio, tactile_1 .. tactile_F]`.
     pub pos: Param<Tensor<3>>,
     /// The observation encoder.
     pub blocks: TransformerEncoder,
@@ -168,7 +168,7 @@ impl Act {
     /// The chunk for style variable `z`.
     ///
     /// # Shapes
-    /// - `z`: `(B, z)`; `proprio`: `(B, P)`; `tactile`: `(B, K, d)`
+    /// - `z`: `(B, z)`; `proprio`: `(B, P)`; `tactile`: `(B, F, d)`
     /// - output: `(B, C, A)`, normalised actions
     pub fn forward(&self, z: Tensor<2>, proprio: Tensor<2>, tactile: Option<Tensor<3>>) -> Tensor<3> {
         let [batch, _] = proprio.dims();
@@ -190,7 +190,7 @@ impl Act {
     /// The chunk at the prior's mean `z = 0` (inference).
     ///
     /// # Shapes
-    /// - `proprio`: `(B, P)`; `tactile`: `(B, K, d)`
+    /// - `proprio`: `(B, P)`; `tactile`: `(B, F, d)`
     /// - output: `(B, C, A)`, normalised actions
     pub fn act(&self, proprio: Tensor<2>, tactile: Option<Tensor<3>>) -> Tensor<3> {
         let [batch, _] = proprio.dims();
@@ -208,7 +208,7 @@ impl Act {
 pub struct ActBatch {
     /// `(B, P)`.
     pub proprio: Tensor<2>,
-    /// `(B, K, d)`, or `None` without tactile input.
+    /// `(B, F, d)`, or `None` without tactile input.
     pub tactile: Option<Tensor<3>>,
     /// Demonstrated chunks, `(B, C, A)`.
     pub actions: Tensor<3>,

@@ -1,9 +1,9 @@
 //! Policy training samples from demonstrations (SPEC 1.6).
 //!
 //! Every frame `t` of a demonstration of the task is one sample:
-//! - observation at `t`: the K tactile latents of the windows ending at `t`, the
-//!   (Savitzky–Golay smoothed) fingertip positions `[K * 3]` and the wrist rotation
-//!   vector `[3]`;
+//! - observation at `t`, for the policy's fingertips `F` (sensor slots):
+//!   their tactile latents (windows ending at `t`), their (Savitzky–Golay smoothed)
+//!   positions `[F * 3]` and the wrist rotation vector `[3]`;
 //! - actions at `t, t + s, .., t + (C - 1) s`, where `s = fps / control_hz` frames
 //!   is one control period (human 3, robot 10 at 10 Hz), so that a chunk spans the
 //!   same time for both embodiments; steps past the episode's end repeat its last
@@ -17,7 +17,7 @@ use std::path::Path;
 
 use glam::{Quat, Vec3};
 use tactalign_data::preprocess::{SignalConfig, WindowIndex, process_episode};
-use tactalign_data::recording::{Dataset, Episode};
+use tactalign_data::recording::{Dataset, Episode, Finger};
 use tactalign_sim::tasks::Task;
 
 use crate::error::{ModelError, Result};
@@ -42,7 +42,7 @@ pub struct Samples {
     pub len: usize,
     /// `(N, P)`: fingertip positions (m) and wrist rotation vector (rad).
     pub proprio: Vec<f32>,
-    /// `(N, K * d)` tactile latents, empty without tactile input.
+    /// `(N, F * d)` tactile latents, empty without tactile input.
     pub tactile: Vec<f32>,
     /// `(N, C * A)` action chunks.
     pub actions: Vec<f32>,
@@ -151,8 +151,8 @@ impl<'a> LatentRows<'a> {
         Ok(Self { latents, path, episode_start, fingers })
     }
 
-    fn push(&self, e: usize, t: usize, out: &mut Vec<f32>) -> Result<()> {
-        for k in 0..self.fingers {
+    fn push(&self, e: usize, t: usize, slots: &[usize], out: &mut Vec<f32>) -> Result<()> {
+        for &k in slots {
             let row = self.episode_start[e] + t * self.fingers + k;
             let expected = WindowIndex { episode: e as u32, frame: t as u32, finger: k as u8 };
             match (self.latents.index.get(row), self.latents.row(row)) {
@@ -169,9 +169,24 @@ impl<'a> LatentRows<'a> {
     }
 }
 
-/// The samples of `source`'s demonstrations of `task` (see the module docs), wrist
-/// rotations right-multiplied by `shift` (identity for the robot).
-pub fn samples(source: &Source<'_>, task: Task, chunk: usize, shift: Quat) -> Result<Samples> {
+/// The sensor slots of `fingers` in `source`'s recording.
+pub fn finger_slots(source: &Source<'_>, fingers: &[Finger]) -> Result<Vec<usize>> {
+    let have = &source.dataset.spec().sensor.fingers;
+    fingers
+        .iter()
+        .map(|f| {
+            have.iter().position(|h| h == f).ok_or_else(|| ModelError::Input {
+                reason: format!("meta/info.json: tactalign sensor has no {} fingertip (has {have:?})", f.name()),
+                path: source.path.into(),
+            })
+        })
+        .collect()
+}
+
+/// The samples of `source`'s demonstrations of `task` (see the module docs) for the
+/// fingertips in sensor `slots`, wrist rotations right-multiplied by `shift`
+/// (identity for the robot).
+pub fn samples(source: &Source<'_>, task: Task, slots: &[usize], chunk: usize, shift: Quat) -> Result<Samples> {
     let spec = source.dataset.spec();
     let stride = frame_stride(spec.fps, task.control_hz());
     let wrist_task = task != Task::LightBulb;
@@ -196,11 +211,14 @@ pub fn samples(source: &Source<'_>, task: Task, chunk: usize, shift: Quat) -> Re
         let actions = &episode.columns().action;
         let frames = episode.len();
         for t in 0..frames {
-            out.proprio.extend_from_slice(processed.fingertip_pos.row(t).unwrap_or_default());
+            let positions = processed.fingertip_pos.row(t).unwrap_or_default();
+            for &k in slots {
+                out.proprio.extend_from_slice(&positions[3 * k..3 * k + 3]);
+            }
             let wrist = processed.wrist_pose.row(t).unwrap_or_default();
             out.proprio.extend(shift_rotation(&wrist[3..6], shift));
             if let Some(rows) = &rows {
-                rows.push(e, t, &mut out.tactile)?;
+                rows.push(e, t, slots, &mut out.tactile)?;
             }
             for j in 0..chunk {
                 let at = t + j * stride;

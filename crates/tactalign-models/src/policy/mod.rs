@@ -1,6 +1,8 @@
 //! The shared human-robot policy (SPEC 1.6; paper Sec. "Human to Robot Policy
-//! Learning"): ACT on the K tactile latents, fingertip positions and wrist
-//! rotation, co-trained on robot and human demonstrations.
+//! Learning"): ACT on the tactile latents and positions of a set of fingertips
+//! (SPEC 1.6: all four; the paper's appendix: the index alone for pivoting, three
+//! for insertion) and the wrist rotation, co-trained on robot and human
+//! demonstrations.
 //!
 //! - [`act`]: the network and its loss;
 //! - [`data`]: samples from demonstrations (chunks at the control rate, the human
@@ -24,7 +26,7 @@ use burn::tensor::{Bool, Device, Tensor, TensorData};
 pub use config::PolicyConfig;
 use glam::Quat;
 use serde::{Deserialize, Serialize};
-use tactalign_data::recording::SensorLayout;
+use tactalign_data::recording::{Finger, SensorLayout};
 use tactalign_sim::tasks::Task;
 
 use crate::checkpoint::{self, Artifacts, CONFIG_FILE, WEIGHTS_FILE};
@@ -32,7 +34,7 @@ use crate::error::{ModelError, Result};
 use crate::fs::read_json;
 use crate::norm::Standardizer;
 use crate::policy::act::{Act, ActBatch, ActDims};
-use crate::policy::data::{Samples, Source, mean_wrist_rotation, samples, wrist_shift};
+use crate::policy::data::{Samples, Source, finger_slots, mean_wrist_rotation, samples, wrist_shift};
 use crate::train::{Batches, fit, gather_rows};
 
 /// File of the policy's normalisation in `pretrained_model/`.
@@ -135,11 +137,11 @@ pub struct PolicySpec {
     pub variant: Variant,
     /// Action dimensions (SPEC 1.6).
     pub action_names: Vec<String>,
-    /// Fingertips `K`.
-    pub fingers: usize,
+    /// The fingertips `F` it reads.
+    pub fingers: Vec<Finger>,
     /// Tactile latent dimension `d`; 0 without tactile input.
     pub latent_dim: usize,
-    /// Proprioception width `P = K * 3 + 3`.
+    /// Proprioception width `P = F * 3 + 3`.
     pub proprio_dim: usize,
     /// Quaternion `[x, y, z, w]` right-multiplied onto human wrist rotations.
     pub wrist_shift: [f32; 4],
@@ -236,13 +238,16 @@ fn need(yes: bool) -> &'static str {
     if yes { "needs" } else { "takes no" }
 }
 
-/// Trains the `variant` policy of `task` on `inputs`, writing checkpoints under
-/// `run` (`resume`: continue its last checkpoint, whose config must match).
+/// Trains the `variant` policy of `task` on `inputs`, reading the touch and
+/// position of `fingers` (SPEC 1.6: all four), writing
+/// checkpoints under `run` (`resume`: continue its last checkpoint, whose config
+/// must match).
 #[allow(clippy::too_many_arguments)]
 pub fn train_policy(
     inputs: &PolicyInputs<'_>,
     task: Task,
     variant: Variant,
+    fingers: &[Finger],
     cfg: &PolicyConfig,
     run: &Path,
     resume: bool,
@@ -257,9 +262,12 @@ pub fn train_policy(
     let mut all = Samples::default();
     let mut counts = BTreeMap::new();
     let mut paths = Vec::new();
+    if fingers.is_empty() {
+        return Err(ModelError::config("fingers", "[]", "the policy must read at least one fingertip"));
+    }
     for (source, shift) in [(inputs.robot, Quat::IDENTITY), (inputs.human, shift)] {
         let Some(source) = source else { continue };
-        let s = samples(&source, task, cfg.chunk, shift)?;
+        let s = samples(&source, task, &finger_slots(&source, fingers)?, cfg.chunk, shift)?;
         counts.insert(source.dataset.spec().embodiment.name().to_string(), s.len);
         paths.push(source.path.to_path_buf());
         paths.extend(source.latents.map(|(_, p)| p.to_path_buf()));
@@ -269,11 +277,10 @@ pub fn train_policy(
         return Err(ModelError::Input { reason: "no demonstrations given".into(), path: run.into() });
     };
     let first = main.dataset.spec();
-    let fingers = first.sensor.num_fingers();
     let latent_dim = main.latents.map_or(0, |(l, _)| l.dim);
     let dims = ActDims {
-        proprio: fingers * 3 + 3,
-        fingers: if latent_dim > 0 { fingers } else { 0 },
+        proprio: fingers.len() * 3 + 3,
+        fingers: if latent_dim > 0 { fingers.len() } else { 0 },
         latent: latent_dim,
         action: first.action_dim(),
     };
@@ -294,7 +301,7 @@ pub fn train_policy(
         task,
         variant,
         action_names: first.action_names.clone(),
-        fingers,
+        fingers: fingers.to_vec(),
         latent_dim,
         proprio_dim: dims.proprio,
         wrist_shift: shift.to_array(),
@@ -371,7 +378,7 @@ impl Policy {
     pub fn init(spec: PolicySpec, norm: PolicyNorm, device: &Device) -> Self {
         let dims = ActDims {
             proprio: spec.proprio_dim,
-            fingers: if spec.latent_dim > 0 { spec.fingers } else { 0 },
+            fingers: if spec.latent_dim > 0 { spec.fingers.len() } else { 0 },
             latent: spec.latent_dim,
             action: spec.action_names.len(),
         };
@@ -385,15 +392,15 @@ impl Policy {
     }
 
     /// The chunk of `C` actions `(C, A)` row-major for one observation: `proprio`
-    /// `[P]` (fingertip positions, wrist rotation vector) and, for tactile policies,
-    /// the K latents `[K * d]`.
+    /// `[P]` (the policy's fingertip positions, wrist rotation vector) and, for
+    /// tactile policies, their latents `[F * d]`.
     pub fn act(&self, proprio: &[f32], tactile: Option<&[f32]>) -> Vec<f32> {
         let p = self.norm.proprio.apply(proprio);
         let proprio = Tensor::<2>::from_data(TensorData::new(p, [1, self.spec.proprio_dim]), &self.device);
         let tactile = match (&self.norm.tactile, tactile) {
             (Some(norm), Some(t)) => {
                 let t = norm.apply(t);
-                let shape = [1, self.spec.fingers, self.spec.latent_dim];
+                let shape = [1, self.spec.fingers.len(), self.spec.latent_dim];
                 Some(Tensor::<3>::from_data(TensorData::new(t, shape), &self.device))
             }
             _ => None,

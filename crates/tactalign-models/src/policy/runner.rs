@@ -3,7 +3,8 @@
 //! [`PolicyRunner::observe`] takes every skin frame (100 fps); it post-processes
 //! the tactile counts as the training data were (session baseline subtracted,
 //! clamped) and keeps the last 0.1 s. [`PolicyRunner::next_action`] runs at the
-//! control rate: when the chunk queue is empty it encodes the K fingertip windows,
+//! control rate: when the chunk queue is empty it encodes the windows of the
+//! policy's fingertips,
 //! runs the policy and queues the first `actions_per_chunk` actions of the chunk
 //! (SPEC 1.6: pivoting 4, insertion 2, lid closing 8, light bulb 12).
 
@@ -24,6 +25,8 @@ pub struct PolicyRunner<'a> {
     baseline: Vec<f32>,
     clamp: f32,
     per_finger: usize,
+    /// Sensor slots of the policy's fingertips.
+    slots: Vec<usize>,
     window: usize,
     /// Post-processed tactile frames `[K * n * 3]`, newest last, at most `window`.
     history: VecDeque<Vec<f32>>,
@@ -64,6 +67,17 @@ impl<'a> PolicyRunner<'a> {
             }
             _ => {}
         }
+        let slots = policy
+            .spec
+            .fingers
+            .iter()
+            .map(|f| {
+                sensor.fingers.iter().position(|h| h == f).ok_or_else(|| ModelError::Observation {
+                    field: "tactile",
+                    reason: format!("the robot sensor has no {} fingertip", f.name()),
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
         let fps = Embodiment::Robot.default_fps();
         Ok(Self {
             policy,
@@ -71,6 +85,7 @@ impl<'a> PolicyRunner<'a> {
             baseline: baseline.to_vec(),
             clamp: sensor.clamp_abs,
             per_finger,
+            slots,
             window: window_frames(fps),
             history: VecDeque::new(),
             proprio: Vec::new(),
@@ -88,7 +103,7 @@ impl<'a> PolicyRunner<'a> {
             }
         };
         check("tactile", frame.tactile.len(), self.baseline.len())?;
-        check("fingertip_pos", frame.fingertip_pos.len(), self.policy.spec.fingers * 3)?;
+        check("fingertip_pos", frame.fingertip_pos.len(), self.baseline.len() / self.per_finger * 3)?;
         if frame.tactile.iter().chain(&frame.fingertip_pos).chain(&frame.wrist_pose).any(|v| !v.is_finite()) {
             return Err(ModelError::Observation { field: "frame", reason: "NaN or infinite value".into() });
         }
@@ -99,7 +114,9 @@ impl<'a> PolicyRunner<'a> {
         }
         self.history.push_back(processed);
         self.proprio.clear();
-        self.proprio.extend_from_slice(&frame.fingertip_pos);
+        for &k in &self.slots {
+            self.proprio.extend_from_slice(&frame.fingertip_pos[3 * k..3 * k + 3]);
+        }
         self.proprio.extend_from_slice(&frame.wrist_pose[3..6]);
         Ok(())
     }
@@ -134,11 +151,10 @@ impl<'a> PolicyRunner<'a> {
 
     fn infer(&self) -> Vec<f32> {
         let tactile = self.encoder.map(|encoder| {
-            let fingers = self.baseline.len() / self.per_finger;
             let mut windows = Windows::new(self.window, self.per_finger);
             // Edge padding at the start of an episode, as in training.
             let missing = self.window - self.history.len();
-            for k in 0..fingers {
+            for &k in &self.slots {
                 let frames = std::iter::repeat_n(&self.history[0], missing).chain(&self.history);
                 for frame in frames {
                     windows.values.extend_from_slice(&frame[k * self.per_finger..(k + 1) * self.per_finger]);
