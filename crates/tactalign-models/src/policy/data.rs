@@ -17,7 +17,7 @@ use std::path::Path;
 
 use glam::{Quat, Vec3};
 use tactalign_data::preprocess::{SignalConfig, WindowIndex, process_episode};
-use tactalign_data::recording::{Dataset, Episode, Finger};
+use tactalign_data::recording::{Dataset, Episode, Finger, SensorLayout};
 use tactalign_sim::tasks::Task;
 
 use crate::error::{ModelError, Result};
@@ -171,16 +171,16 @@ impl<'a> LatentRows<'a> {
 
 /// The sensor slots of `fingers` in `source`'s recording.
 pub fn finger_slots(source: &Source<'_>, fingers: &[Finger]) -> Result<Vec<usize>> {
-    let have = &source.dataset.spec().sensor.fingers;
-    fingers
-        .iter()
-        .map(|f| {
-            have.iter().position(|h| h == f).ok_or_else(|| ModelError::Input {
-                reason: format!("meta/info.json: tactalign sensor has no {} fingertip (has {have:?})", f.name()),
-                path: source.path.into(),
-            })
-        })
-        .collect()
+    let sensor = &source.dataset.spec().sensor;
+    slots_of(sensor, fingers).map_err(|f| ModelError::Input {
+        reason: format!("meta/info.json: tactalign sensor has no {} fingertip (has {:?})", f.name(), sensor.fingers),
+        path: source.path.into(),
+    })
+}
+
+/// The slots of `fingers` in `sensor`'s order, or the first finger it lacks.
+pub fn slots_of(sensor: &SensorLayout, fingers: &[Finger]) -> std::result::Result<Vec<usize>, Finger> {
+    fingers.iter().map(|f| sensor.fingers.iter().position(|h| h == f).ok_or(*f)).collect()
 }
 
 /// The samples of `source`'s demonstrations of `task` (see the module docs) for the

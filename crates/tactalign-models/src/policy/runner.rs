@@ -17,6 +17,7 @@ use tactalign_sim::env::Frame;
 use crate::encoder::Encoder;
 use crate::error::{ModelError, Result};
 use crate::policy::Policy;
+use crate::policy::data::slots_of;
 
 /// A policy running on one robot, with its tactile history and chunk queue.
 pub struct PolicyRunner<'a> {
@@ -67,17 +68,10 @@ impl<'a> PolicyRunner<'a> {
             }
             _ => {}
         }
-        let slots = policy
-            .spec
-            .fingers
-            .iter()
-            .map(|f| {
-                sensor.fingers.iter().position(|h| h == f).ok_or_else(|| ModelError::Observation {
-                    field: "tactile",
-                    reason: format!("the robot sensor has no {} fingertip", f.name()),
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
+        let slots = slots_of(&sensor, &policy.spec.fingers).map_err(|f| ModelError::Observation {
+            field: "tactile",
+            reason: format!("the robot sensor has no {} fingertip", f.name()),
+        })?;
         let fps = Embodiment::Robot.default_fps();
         Ok(Self {
             policy,
