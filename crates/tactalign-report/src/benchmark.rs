@@ -3,7 +3,7 @@
 //!
 //! Written by `tactalign synth` to `OUT/report/`: `benchmark.json`, `benchmark.md`,
 //! `tactile_norms.png` (the paper's norm-histogram figure), `forces.png` (its
-//! force-dataset figure) and `trajectories.png` (a demonstration per embodiment).
+//! force-dataset figure) and `trajectories.png` (an alignment demonstration per task and embodiment).
 //!
 //! The naive-transfer check fits a linear force regressor on the robot's force-plate
 //! frames from features both sensors share (the index fingertip's processed signal
@@ -206,47 +206,57 @@ pub fn benchmark_report(out: &Path, manifest: &Manifest) -> Result<BenchmarkRepo
         .collect();
     histograms(&dir.join("forces.png"), &panels)?;
 
-    // One demonstration per embodiment.
+    // One alignment demonstration per task and embodiment.
     let mut panels = Vec::new();
     for embodiment in Embodiment::ALL {
         let ds = load(out, manifest, "alignment", embodiment)?;
-        let Some(episode) = ds.episodes().first() else { continue };
-        let p = process_episode(ds.spec(), episode, &SignalConfig::default());
-        let fps = ds.spec().fps as f32;
-        let t: Vec<f32> = (0..p.len()).map(|i| i as f32 / fps).collect();
-        let contact: Vec<bool> = (0..p.len()).map(|i| p.in_contact(i, 1)).collect();
-        let shaded = spans(&t, &contact);
-        let col =
-            |a: &tactalign_data::recording::FrameArray, c: usize| -> Vec<f32> { a.rows().map(|r| r[c]).collect() };
-        let color = if embodiment == Embodiment::Human { HUMAN } else { ROBOT };
-        let task = &episode.meta().task;
-        panels.push(TimePanel {
-            x_label: "time [s]".into(),
-            title: format!("{embodiment} {task} on {}: index fingertip (contact shaded)", episode.meta().object),
-            y_label: "position [m]".into(),
-            t: t.clone(),
-            lines: vec![
-                ("index x".into(), col(&p.fingertip_pos, 3), color),
-                ("index z".into(), col(&p.fingertip_pos, 5), plotters::style::RGBColor(90, 90, 90)),
-                ("object x".into(), col(&p.object_pose, 0), plotters::style::RGBColor(44, 160, 44)),
-            ],
-            shaded: shaded.clone(),
+        let mut tasks: Vec<&str> = Vec::new();
+        let firsts = ds.episodes().iter().filter(|e| {
+            let new = !tasks.contains(&e.meta().task.as_str());
+            if new {
+                tasks.push(&e.meta().task);
+            }
+            new
         });
-        panels.push(TimePanel {
-            x_label: "time [s]".into(),
-            title: format!("{embodiment}: index fingertip tactile norm and object rotation"),
-            y_label: "norm / threshold, rad".into(),
-            t,
-            lines: vec![
-                (
-                    "tactile norm / threshold".into(),
-                    p.tactile_norm.rows().map(|r| r[1] / ds.spec().sensor.contact_threshold).collect(),
-                    color,
-                ),
-                ("object rotation y [rad]".into(), col(&p.object_pose, 4), plotters::style::RGBColor(44, 160, 44)),
-            ],
-            shaded,
-        });
+        for episode in firsts.collect::<Vec<_>>() {
+            let p = process_episode(ds.spec(), episode, &SignalConfig::default());
+            let fps = ds.spec().fps as f32;
+            let t: Vec<f32> = (0..p.len()).map(|i| i as f32 / fps).collect();
+            let contact: Vec<bool> = (0..p.len()).map(|i| p.in_contact(i, 1)).collect();
+            let shaded = spans(&t, &contact);
+            let col =
+                |a: &tactalign_data::recording::FrameArray, c: usize| -> Vec<f32> { a.rows().map(|r| r[c]).collect() };
+            let color = if embodiment == Embodiment::Human { HUMAN } else { ROBOT };
+            let task = &episode.meta().task;
+            panels.push(TimePanel {
+                x_label: "time [s]".into(),
+                title: format!("{embodiment} {task} on {}: index fingertip (contact shaded)", episode.meta().object),
+                y_label: "position [m]".into(),
+                t: t.clone(),
+                lines: vec![
+                    ("index x".into(), col(&p.fingertip_pos, 3), color),
+                    ("index z".into(), col(&p.fingertip_pos, 5), plotters::style::RGBColor(90, 90, 90)),
+                    ("object x".into(), col(&p.object_pose, 0), plotters::style::RGBColor(44, 160, 44)),
+                    ("object z".into(), col(&p.object_pose, 2), plotters::style::RGBColor(148, 103, 189)),
+                ],
+                shaded: shaded.clone(),
+            });
+            panels.push(TimePanel {
+                x_label: "time [s]".into(),
+                title: format!("{embodiment} {task}: index fingertip tactile norm and object rotation"),
+                y_label: "norm / threshold, rad".into(),
+                t,
+                lines: vec![
+                    (
+                        "tactile norm / threshold".into(),
+                        p.tactile_norm.rows().map(|r| r[1] / ds.spec().sensor.contact_threshold).collect(),
+                        color,
+                    ),
+                    ("object rotation y [rad]".into(), col(&p.object_pose, 4), plotters::style::RGBColor(44, 160, 44)),
+                ],
+                shaded,
+            });
+        }
     }
     timeseries(&dir.join("trajectories.png"), &panels)?;
 

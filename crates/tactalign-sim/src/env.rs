@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::math::{Rotation, Vector};
 use tactalign_data::recording::{Embodiment, SensorLayout};
 
-use crate::hand::{Hand, place_fingers};
+use crate::hand::{Hand, add_fingers, place_fingers};
 use crate::objects::ObjectSpec;
 use crate::record::INDEX_SLOT;
 use crate::sensors::skin::{Skin, SkinParams, SkinSession};
@@ -91,10 +91,7 @@ impl Env {
         let start = scene.expert(&world, &contacts, 0.0);
         let (index_pos, rotation) =
             start.map_or((Vector::new(0.0, 0.0, 0.2), Rotation::IDENTITY), |c| (c.index_pos, c.rotation));
-        let (_, tips) = place_fingers(scene.placements(), INDEX_SLOT, index_pos, rotation);
-        for (pos, frame) in tips {
-            world.add_fingertip(hand.tip, pos, frame);
-        }
+        add_fingers(&mut world, hand.tip, scene.placements(), INDEX_SLOT, index_pos, rotation);
         Ok(Self { task, world, scene, hand, skin, session, rng, steps: 0, last_command: (index_pos, rotation) })
     }
 

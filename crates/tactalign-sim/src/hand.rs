@@ -13,7 +13,7 @@
 use rapier3d::math::{Rotation, Vector};
 use tactalign_data::recording::{Embodiment, GLOVE_TIP, SKIN_TIP};
 
-use crate::world::FingertipParams;
+use crate::world::{FingertipParams, World};
 
 /// One fingertip's place in the wrist frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -22,6 +22,11 @@ pub struct FingerPlacement {
     pub pos_in_wrist_m: Vector,
     /// Sensor frame in the wrist frame (wrist from sensor).
     pub frame_in_wrist: Rotation,
+    /// How far the commanded position lies past the surface it grips, along the pad
+    /// normal (sensor +z), metres: a grasp squeezes with `stiffness * press_m`. The
+    /// fingertip starts this far back, touching, so a held object is held from the
+    /// first step. Zero for fingertips that start free.
+    pub press_m: f32,
 }
 
 /// A hand: its fingertips' mechanics and the wrist offset.
@@ -97,4 +102,23 @@ pub fn place_fingers(
         .map(|p| (wrist_pos + wrist_rotation * p.pos_in_wrist_m, wrist_rotation * p.frame_in_wrist))
         .collect();
     (wrist_pos, tips)
+}
+
+/// Adds the hand's fingertips to `world` for the wrist pose given by the index
+/// fingertip position and canonical wrist rotation: each starts touching (backed off
+/// by its [`FingerPlacement::press_m`]) and is commanded to its placement.
+pub fn add_fingers(
+    world: &mut World,
+    tip: FingertipParams,
+    placements: &[FingerPlacement],
+    index_slot: usize,
+    index_pos: Vector,
+    wrist_rotation: Rotation,
+) {
+    let (_, tips) = place_fingers(placements, index_slot, index_pos, wrist_rotation);
+    for (placement, (target, frame)) in placements.iter().zip(tips) {
+        let start = target - frame * Vector::Z * placement.press_m;
+        let k = world.add_fingertip(tip, start, frame);
+        world.command(k, target, frame);
+    }
 }

@@ -6,7 +6,7 @@ use rand::Rng;
 use rapier3d::math::Rotation;
 use tactalign_data::recording::{EpisodeColumns, FrameArray, POSE_DIM};
 
-use crate::hand::{Hand, place_fingers};
+use crate::hand::{Hand, add_fingers, place_fingers};
 use crate::sensors::glove::{Glove, GloveSession};
 use crate::sensors::normal;
 use crate::sensors::skin::{Skin, SkinSession};
@@ -79,10 +79,7 @@ pub fn record(
     let Some(mut command) = first else {
         return Recording { columns: EpisodeColumns::default(), success: false };
     };
-    let (_, tips) = place_fingers(scene.placements(), INDEX_SLOT, command.index_pos, command.rotation);
-    for (pos, frame) in &tips {
-        world.add_fingertip(hand.tip, *pos, *frame);
-    }
+    add_fingers(world, hand.tip, scene.placements(), INDEX_SLOT, command.index_pos, command.rotation);
     let k3 = 3 * fingers;
     let mut cols = [k3, POSE_DIM, POSE_DIM, k3, 6].map(FrameArray::with_width);
     let mut tactile_rows: Option<FrameArray> = None;

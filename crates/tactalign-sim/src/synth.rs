@@ -99,6 +99,10 @@ impl SynthConfig {
             Preset::Paper => (100, 20, 50, 600.0, 1500),
         };
         Self {
+            // Insertion and lid closing have scenes, but their demonstrations start and
+            // end gripping the part, so the glove baseline (SPEC 1.1: non-contact
+            // frames at both ends) cannot be estimated yet; they join once the grasp
+            // opens at both ends.
             tasks: vec![Task::Pivoting],
             alignment_tasks: vec![Task::Pivoting],
             human_seen,

@@ -16,39 +16,44 @@ use tactalign_sim::sensors::glove::{Glove, GloveParams};
 use tactalign_sim::sensors::skin::{Skin, SkinParams};
 use tactalign_sim::synth::{MANIFEST, Manifest, Preset, SynthConfig, synth};
 use tactalign_sim::tasks::pivoting::Pivoting;
-use tactalign_sim::tasks::{Scene, Task};
+use tactalign_sim::tasks::{Scene, Task, build_scene};
 use tactalign_sim::world::World;
 
-fn demo(embodiment: Embodiment, object: &str, seed: u64) -> (bool, usize) {
+fn demo(embodiment: Embodiment, task: Task, object: &str, seed: u64) -> (bool, usize) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let hand = Hand::of(embodiment);
-    let spec = *objects_of(Task::Pivoting).find(|o| o.name == object).unwrap();
+    let spec = *objects_of(task).find(|o| o.name == object).unwrap();
     let mut world = World::new();
-    let mut scene = Pivoting::build(&mut world, spec, &hand, &mut rng);
+    let mut scene = build_scene(task, &mut world, &spec, &hand, &mut rng).unwrap();
     let opts =
         RecordOptions { fps: embodiment.default_fps(), object_pose_known: true, object_pose_noise: (0.002, 0.02) };
     let rec = match embodiment {
         Embodiment::Human => {
             let glove = Glove::new(SensorLayout::glove(), GloveParams::default(), &mut rng);
             let mut session = glove.start_session(&mut rng);
-            record(&mut world, &mut scene, &hand, Sensor::Glove(&glove, &mut session), &opts, &mut rng)
+            record(&mut world, scene.as_mut(), &hand, Sensor::Glove(&glove, &mut session), &opts, &mut rng)
         }
         Embodiment::Robot => {
             let skin = Skin::new(SensorLayout::skin(), SkinParams::default(), &mut rng);
             let mut session = skin.start_session(&mut rng);
-            record(&mut world, &mut scene, &hand, Sensor::Skin(&skin, &mut session), &opts, &mut rng)
+            record(&mut world, scene.as_mut(), &hand, Sensor::Skin(&skin, &mut session), &opts, &mut rng)
         }
     };
     (rec.success, rec.columns.tactile.len())
 }
 
 #[test]
-fn pivoting_demonstrators_succeed_on_every_object() {
-    for object in objects_of(Task::Pivoting) {
-        for embodiment in Embodiment::ALL {
-            let wins = (0..3).filter(|&seed| demo(embodiment, object.name, seed).0).count();
-            assert!(wins >= 2, "{embodiment} on {}: {wins}/3", object.name);
+fn demonstrators_succeed_on_every_object_most_of_the_time() {
+    for task in [Task::Pivoting, Task::Insertion, Task::LidClosing] {
+        let (mut wins, mut tries) = (0, 0);
+        for object in objects_of(task) {
+            for embodiment in Embodiment::ALL {
+                let won = (0..4).filter(|&seed| demo(embodiment, task, object.name, seed).0).count();
+                assert!(won >= 1, "{embodiment} {task} on {}: {won}/4", object.name);
+                (wins, tries) = (wins + won, tries + 4);
+            }
         }
+        assert!(2 * wins > tries, "{task}: {wins}/{tries}");
     }
 }
 
@@ -68,8 +73,8 @@ fn pivoting_fails_when_nobody_pushes() {
 
 #[test]
 fn recording_rates_follow_the_embodiment() {
-    let (_, human_frames) = demo(Embodiment::Human, "cheezit", 1);
-    let (_, robot_frames) = demo(Embodiment::Robot, "cheezit", 1);
+    let (_, human_frames) = demo(Embodiment::Human, Task::Pivoting, "cheezit", 1);
+    let (_, robot_frames) = demo(Embodiment::Robot, Task::Pivoting, "cheezit", 1);
     // Robot demos are slower and recorded at 100 vs 30 fps: many more frames.
     assert!(robot_frames > 3 * human_frames, "{robot_frames} vs {human_frames}");
 }

@@ -8,23 +8,29 @@ use tactalign_sim::tasks::Task;
 
 #[test]
 fn expert_at_the_control_rate_succeeds_in_the_environment() {
-    let cheezit = seen_object(Task::Pivoting).unwrap();
+    for task in [Task::Pivoting, Task::Insertion, Task::LidClosing] {
+        expert_succeeds(task);
+    }
+}
+
+fn expert_succeeds(task: Task) {
+    let object = seen_object(task).unwrap();
     let mut wins = 0;
     for seed in 0..3 {
-        let mut env = Env::reset(Task::Pivoting, cheezit, seed).unwrap();
+        let mut env = Env::reset(task, object, seed).unwrap();
         while let Some(action) = env.expert_action() {
             let frames = env.step(&action).unwrap();
             // 10 Hz control, 100 fps observations.
             assert_eq!(frames.len(), 10);
             assert_eq!(frames[0].tactile.len(), 4 * 30 * 3);
             assert_eq!(frames[0].fingertip_pos.len(), 12);
-            if env.time_s() > 15.0 {
+            if env.time_s() > env.time_limit_s() {
                 break;
             }
         }
         wins += usize::from(env.success());
     }
-    assert!(wins >= 2, "{wins}/3");
+    assert!(wins >= 2, "{task}: {wins}/3");
 }
 
 #[test]
@@ -51,5 +57,6 @@ fn bad_actions_and_objects_are_refused() {
     assert!(matches!(env.step(&[f32::NAN; 6]), Err(EnvError::BadAction { .. })));
     let adapter = object("rvp_plus").unwrap();
     assert!(matches!(Env::reset(Task::Pivoting, adapter, 0), Err(EnvError::WrongObject { .. })));
-    assert!(matches!(Env::reset(Task::Insertion, adapter, 0), Err(EnvError::NoScene(Task::Insertion))));
+    let bulb = object("bulb").unwrap();
+    assert!(matches!(Env::reset(Task::LightBulb, bulb, 0), Err(EnvError::NoScene(Task::LightBulb))));
 }

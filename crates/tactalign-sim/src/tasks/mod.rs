@@ -7,6 +7,9 @@
 //! | lid closing | same (6) | 10 Hz | 8 |
 //! | light bulb | four fingertip positions (12) | 30 Hz | 12 |
 
+pub mod grasped;
+pub mod insertion;
+pub mod lid_closing;
 pub mod pivoting;
 pub mod touch;
 
@@ -27,7 +30,9 @@ pub fn build_scene(
 ) -> Option<Box<dyn Scene>> {
     match task {
         Task::Pivoting => Some(Box::new(pivoting::Pivoting::build(world, *object, hand, rng))),
-        Task::Insertion | Task::LidClosing | Task::LightBulb => None,
+        Task::Insertion => Some(Box::new(insertion::Insertion::build(world, *object, hand, rng))),
+        Task::LidClosing => Some(Box::new(lid_closing::LidClosing::build(world, *object, hand, rng))),
+        Task::LightBulb => None,
     }
 }
 
@@ -110,7 +115,7 @@ impl Task {
 
     /// Whether the benchmark has this task's scene yet.
     pub fn has_scene(self) -> bool {
-        matches!(self, Task::Pivoting)
+        !matches!(self, Task::LightBulb)
     }
 
     /// Names of the action dimensions.

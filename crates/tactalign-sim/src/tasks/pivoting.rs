@@ -133,6 +133,7 @@ impl Pivoting {
             .map(|(x, y, z)| FingerPlacement {
                 pos_in_wrist_m: Vector::new(x, y, z),
                 frame_in_wrist: pad_forward * pitch,
+                press_m: 0.0,
             })
             .to_vec();
         let v = hand.variability;

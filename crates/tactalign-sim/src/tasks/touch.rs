@@ -60,10 +60,18 @@ impl Touch {
         let down = Rotation::from_rotation_x(std::f32::consts::PI);
         let placements: Vec<FingerPlacement> = match mode {
             TouchMode::ForcePlate => [(-0.04, 0.03, 0.06), (0.0, 0.0, 0.0), (-0.04, -0.02, 0.06), (-0.04, -0.04, 0.06)]
-                .map(|(x, y, z)| FingerPlacement { pos_in_wrist_m: Vector::new(x, y, z), frame_in_wrist: down })
+                .map(|(x, y, z)| FingerPlacement {
+                    pos_in_wrist_m: Vector::new(x, y, z),
+                    frame_in_wrist: down,
+                    press_m: 0.0,
+                })
                 .to_vec(),
             TouchMode::Play => [(-0.03, 0.045, 0.005), (0.0, 0.0, 0.0), (0.005, -0.025, 0.0), (-0.005, -0.05, 0.004)]
-                .map(|(x, y, z)| FingerPlacement { pos_in_wrist_m: Vector::new(x, y, z), frame_in_wrist: down })
+                .map(|(x, y, z)| FingerPlacement {
+                    pos_in_wrist_m: Vector::new(x, y, z),
+                    frame_in_wrist: down,
+                    press_m: 0.0,
+                })
                 .to_vec(),
         };
         let r = hand.tip.radius_m;
