@@ -197,6 +197,32 @@ impl World {
     }
 }
 
+impl World {
+    /// The pose of `body` (identity once it is gone).
+    pub fn body_pose(&self, body: RigidBodyHandle) -> Pose {
+        self.physics.bodies.get(body).map_or(Pose::IDENTITY, |b| *b.position())
+    }
+
+    /// Puts `body` at rest at `position` (its rotation kept) and steps for `seconds`
+    /// (for testing a scene's geometry and success test).
+    pub fn release(&mut self, body: RigidBodyHandle, position: Vector, seconds: f32) {
+        if let Some(b) = self.physics.bodies.get_mut(body) {
+            b.set_translation(position, true);
+            b.set_linvel(Vector::ZERO, true);
+            b.set_angvel(Vector::ZERO, true);
+        }
+        for _ in 0..(seconds / PHYSICS_DT_S).round() as usize {
+            self.step();
+        }
+    }
+}
+
+/// A pose as position (m) and rotation vector (rad): the datasets' object pose.
+pub fn pose_vector(pose: Pose) -> [f32; 6] {
+    let (p, r) = (pose.translation, pose.rotation.to_scaled_axis());
+    [p.x, p.y, p.z, r.x, r.y, r.z]
+}
+
 impl Default for World {
     fn default() -> Self {
         Self::new()

@@ -20,7 +20,7 @@ use crate::record::INDEX_SLOT;
 use crate::sensors::uniform;
 use crate::tasks::grasped::{GripPoint, MateExpert, MatePlan, grip_placements, static_box, tilt_rad};
 use crate::tasks::{Scene, WristCommand};
-use crate::world::{FingertipContact, World};
+use crate::world::{FingertipContact, World, pose_vector};
 
 /// The outlet's face, metres above the table.
 pub const OUTLET_TOP_M: f32 = 0.04;
@@ -129,7 +129,7 @@ impl Insertion {
     }
 
     fn pose(&self, world: &World) -> Pose {
-        world.physics.bodies.get(self.adapter).map_or(Pose::IDENTITY, |b| *b.position())
+        world.body_pose(self.adapter)
     }
 
     /// The plug's tip, metres, world frame.
@@ -151,9 +151,7 @@ impl Scene for Insertion {
 
     /// The adapter's pose: body centre (m) and rotation vector (rad).
     fn object_pose(&self, world: &World) -> [f32; 6] {
-        let pose = self.pose(world);
-        let (p, r) = (pose.translation, pose.rotation.to_scaled_axis());
-        [p.x, p.y, p.z, r.x, r.y, r.z]
+        pose_vector(self.pose(world))
     }
 
     fn observe_step(&mut self, _world: &World) {}
@@ -194,11 +192,7 @@ mod tests {
         let scene =
             Insertion::build(&mut world, object, &Hand::of(Embodiment::Robot), &mut ChaCha8Rng::seed_from_u64(0));
         let z = OUTLET_TOP_M + 0.002 + 2.0 * PLUG_HALF_M[2] + body_half(&object).z;
-        let body = world.physics.bodies.get_mut(scene.adapter).unwrap();
-        body.set_translation(Vector::new(scene.hole.x + offset, scene.hole.y, z), true);
-        for _ in 0..150 {
-            world.step();
-        }
+        world.release(scene.adapter, Vector::new(scene.hole.x + offset, scene.hole.y, z), 0.5);
         (world, scene)
     }
 

@@ -3,10 +3,11 @@
 //! neck, and pressed down until it seats.
 //!
 //! The bottle stands on the table (the paper's height and width) with a neck of 30 %
-//! of its width and [`NECK_HEIGHT_M`] tall; the lid is a disc with a skirt (twelve flat
-//! segments) [`CLEARANCE_M`] wider than the neck. The thumb holds the skirt on -y, the
-//! index, middle and ring fingertips on the +y side at 30, 90 and 150 degrees; the grip
-//! height and squeeze are drawn per episode, and the bottle stands a few millimetres
+//! of its width and [`NECK_HEIGHT_M`] tall; the lid is a top with a skirt
+//! [`CLEARANCE_M`] wider than the neck. Bottle, neck and lid are square in section
+//! (Rapier's cylinders kept stale face contacts against flat faces). The thumb holds the
+//! skirt on -y, the index, middle and ring fingertips side by side on +y; the grip height
+//! and squeeze are drawn per episode, and the bottle stands a few millimetres
 //! differently each time.
 
 use rand::Rng;
@@ -19,7 +20,7 @@ use crate::record::INDEX_SLOT;
 use crate::sensors::uniform;
 use crate::tasks::grasped::{GripPoint, MateExpert, MatePlan, grip_placements, static_box, tilt_rad};
 use crate::tasks::{Scene, WristCommand};
-use crate::world::{FingertipContact, World};
+use crate::world::{FingertipContact, World, pose_vector};
 
 /// The neck's height above the bottle's shoulder, metres.
 pub const NECK_HEIGHT_M: f32 = 0.035;
@@ -27,11 +28,11 @@ pub const NECK_HEIGHT_M: f32 = 0.035;
 pub const NECK_SHARE: f32 = 0.3;
 /// Play between the skirt and the neck, metres.
 pub const CLEARANCE_M: f32 = 0.0012;
-/// Skirt wall thickness and height, lid top thickness, metres.
+/// Skirt wall thickness, metres.
 pub const SKIRT_WALL_M: f32 = 0.0025;
 /// Skirt height below the lid's top, metres.
 pub const SKIRT_HEIGHT_M: f32 = 0.012;
-/// Thickness of the lid's top disc, metres.
+/// Thickness of the lid's top, metres.
 pub const TOP_THICKNESS_M: f32 = 0.004;
 /// Friction between lid and neck (smooth plastic).
 pub const NECK_FRICTION: f32 = 0.1;
@@ -67,7 +68,7 @@ impl LidClosing {
         let neck_r = NECK_SHARE * width;
         let neck = Vector::new(uniform(rng, -0.005, 0.005), uniform(rng, -0.005, 0.005), height);
         let body_top = height - NECK_HEIGHT_M;
-        let (w, n) = (Vector::new(width / 2.0, width / 2.0, 0.0), Vector::new(neck_r, neck_r, 0.0));
+        let w = Vector::new(width / 2.0, width / 2.0, 0.0);
         let ground = Vector::new(neck.x, neck.y, 0.0);
         static_box(world, ground - w, ground + w + Vector::new(0.0, 0.0, body_top), 0.5);
         let neck_box = ColliderBuilder::cuboid(neck_r, neck_r, NECK_HEIGHT_M / 2.0)
@@ -75,7 +76,6 @@ impl LidClosing {
             .friction(NECK_FRICTION)
             .friction_combine_rule(CoefficientCombineRule::Min);
         world.physics.insert_collider(neck_box.build(), None);
-        let _ = n;
 
         // The lid, its skirt's rim 15-30 mm above the neck, off its axis. Body origin:
         // the centre of the top.
@@ -139,7 +139,7 @@ impl LidClosing {
     }
 
     fn pose(&self, world: &World) -> Pose {
-        world.physics.bodies.get(self.lid).map_or(Pose::IDENTITY, |b| *b.position())
+        world.body_pose(self.lid)
     }
 
     /// The gap between the lid's top (underside) and the neck's rim, metres, and how
@@ -157,11 +157,9 @@ impl Scene for LidClosing {
         &self.placements
     }
 
-    /// The lid's pose: top disc centre (m) and rotation vector (rad).
+    /// The lid's pose: centre of its top (m) and rotation vector (rad).
     fn object_pose(&self, world: &World) -> [f32; 6] {
-        let pose = self.pose(world);
-        let (p, r) = (pose.translation, pose.rotation.to_scaled_axis());
-        [p.x, p.y, p.z, r.x, r.y, r.z]
+        pose_vector(self.pose(world))
     }
 
     fn observe_step(&mut self, _world: &World) {}
@@ -200,11 +198,7 @@ mod tests {
         let scene =
             LidClosing::build(&mut world, object, &Hand::of(Embodiment::Robot), &mut ChaCha8Rng::seed_from_u64(0));
         let z = scene.neck.z + 0.002 + SKIRT_HEIGHT_M + TOP_THICKNESS_M / 2.0;
-        let body = world.physics.bodies.get_mut(scene.lid).unwrap();
-        body.set_translation(Vector::new(scene.neck.x + offset, scene.neck.y, z), true);
-        for _ in 0..150 {
-            world.step();
-        }
+        world.release(scene.lid, Vector::new(scene.neck.x + offset, scene.neck.y, z), 0.5);
         (world, scene)
     }
 
