@@ -1,7 +1,9 @@
 //! Closed-loop task environments for policy rollouts.
 //!
 //! `Env::reset` builds a task with an object and a seed, the robot hand at the
-//! demonstrations' start pose and a fresh skin session (its baseline recorded).
+//! demonstrations' start pose and a fresh skin session (its baseline recorded); for a
+//! grasped part, the scripted demonstrator first picks it up off its holder, so the
+//! policy starts with the part in hand.
 //! `Env::step` applies one action (SPEC 1.6 action space, robot base frame) for one
 //! control period (`1 / Task::control_hz`) and returns the robot's observations at
 //! 100 fps over that period, in the datasets' form: raw tactile counts
@@ -12,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::math::{Rotation, Vector};
 use tactalign_data::recording::{Embodiment, SensorLayout};
 
-use crate::hand::{Hand, add_fingers, place_fingers};
+use crate::hand::{Hand, add_fingers, command_fingers, place_fingers};
 use crate::objects::ObjectSpec;
 use crate::record::INDEX_SLOT;
 use crate::sensors::skin::{Skin, SkinParams, SkinSession};
@@ -91,8 +93,16 @@ impl Env {
         let start = scene.expert(&world, &contacts, 0.0);
         let (index_pos, rotation) =
             start.map_or((Vector::new(0.0, 0.0, 0.2), Rotation::IDENTITY), |c| (c.index_pos, c.rotation));
-        add_fingers(&mut world, hand.tip, scene.placements(), INDEX_SLOT, index_pos, rotation);
-        Ok(Self { task, world, scene, hand, skin, session, rng, steps: 0, last_command: (index_pos, rotation) })
+        add_fingers(&mut world, hand.tip, scene.placements(), INDEX_SLOT, (index_pos, rotation), scene.grip(0.0));
+        let mut env =
+            Self { task, world, scene, hand, skin, session, rng, steps: 0, last_command: (index_pos, rotation) };
+        // A grasped part is picked up by the scripted demonstrator; the policy takes
+        // over with it in hand (as the paper's rollouts start from a grasped object).
+        while !env.scene.in_hand() && env.time_s() < env.time_limit_s() {
+            let Some(action) = env.expert_action() else { break };
+            env.step(&action)?;
+        }
+        Ok(env)
     }
 
     /// The session's recorded skin baseline, `[K * n * 3]`.
@@ -136,14 +146,13 @@ impl Env {
         let index_pos = Vector::new(action[0], action[1], action[2]);
         let rotation = Rotation::from_scaled_axis(Vector::new(action[3], action[4], action[5]));
         self.last_command = (index_pos, rotation);
-        let (_, tips) = place_fingers(self.scene.placements(), INDEX_SLOT, index_pos, rotation);
-        for (k, (pos, frame)) in tips.into_iter().enumerate() {
-            self.world.command(k, pos, frame);
-        }
         let steps_per_frame = ((1.0 / PHYSICS_DT_S) / ROBOT_FPS as f32).round() as usize;
         let period_steps = ((1.0 / PHYSICS_DT_S) / self.task.control_hz() as f32).round() as usize;
         let mut frames = Vec::new();
         for _ in 0..period_steps {
+            // The grip closes on its own schedule (it is not in the action space).
+            let grip = self.scene.grip(self.world.time_s);
+            command_fingers(&mut self.world, self.scene.placements(), INDEX_SLOT, (index_pos, rotation), grip);
             self.world.step();
             self.scene.observe_step(&self.world);
             self.steps += 1;
@@ -169,7 +178,7 @@ impl Env {
                 [p.x, p.y, p.z]
             })
             .collect();
-        let (wrist, _) = place_fingers(self.scene.placements(), INDEX_SLOT, index_pos, rotation);
+        let (wrist, _) = place_fingers(self.scene.placements(), INDEX_SLOT, index_pos, rotation, 1.0);
         let r = (rotation * self.hand.wrist_offset).to_scaled_axis();
         Frame { tactile, fingertip_pos, wrist_pose: [wrist.x, wrist.y, wrist.z, r.x, r.y, r.z] }
     }

@@ -87,38 +87,69 @@ impl Hand {
     }
 }
 
-/// World positions and sensor frames of the fingertips for a wrist pose given by
-/// the index fingertip position and the canonical wrist rotation.
+/// How far an open gripping fingertip stands off the surface it grips, metres.
+pub const OPEN_GAP_M: f32 = 0.004;
+
+/// World positions (commanded) and sensor frames of the fingertips for a wrist pose
+/// given by the index fingertip position of the closed grip and the canonical wrist
+/// rotation, with the grip `grip` closed (0 open, 1 closed): an open gripping
+/// fingertip backs off along its pad normal to [`OPEN_GAP_M`] off the surface; closing,
+/// every gripping fingertip reaches its surface at half way and presses in to its
+/// [`FingerPlacement::press_m`] over the second half (so none pushes the part alone).
+/// Also returns the wrist position.
 pub fn place_fingers(
     placements: &[FingerPlacement],
     index_slot: usize,
     index_pos: Vector,
     wrist_rotation: Rotation,
+    grip: f32,
 ) -> (Vector, Vec<(Vector, Rotation)>) {
     let index_offset = placements.get(index_slot).map_or(Vector::ZERO, |p| p.pos_in_wrist_m);
     let wrist_pos = index_pos - wrist_rotation * index_offset;
+    let g = grip.clamp(0.0, 1.0);
     let tips = placements
         .iter()
-        .map(|p| (wrist_pos + wrist_rotation * p.pos_in_wrist_m, wrist_rotation * p.frame_in_wrist))
+        .map(|p| {
+            let frame = wrist_rotation * p.frame_in_wrist;
+            // Depth of the command past the surface: -gap at 0, 0 at 1/2, press at 1.
+            let depth = if g < 0.5 { -OPEN_GAP_M * (1.0 - 2.0 * g) } else { p.press_m * (2.0 * g - 1.0) };
+            let back = if p.press_m > 0.0 { p.press_m - depth } else { 0.0 };
+            (wrist_pos + wrist_rotation * p.pos_in_wrist_m - frame * Vector::Z * back, frame)
+        })
         .collect();
     (wrist_pos, tips)
 }
 
-/// Adds the hand's fingertips to `world` for the wrist pose given by the index
-/// fingertip position and canonical wrist rotation: each starts touching (backed off
-/// by its [`FingerPlacement::press_m`]) and is commanded to its placement.
+/// Adds the hand's fingertips to `world` (see [`place_fingers`]): a closed gripping
+/// fingertip starts touching, backed off by its [`FingerPlacement::press_m`]; an open
+/// one starts where it is commanded.
 pub fn add_fingers(
     world: &mut World,
     tip: FingertipParams,
     placements: &[FingerPlacement],
     index_slot: usize,
-    index_pos: Vector,
-    wrist_rotation: Rotation,
+    (index_pos, wrist_rotation): (Vector, Rotation),
+    grip: f32,
 ) {
-    let (_, tips) = place_fingers(placements, index_slot, index_pos, wrist_rotation);
+    let (_, tips) = place_fingers(placements, index_slot, index_pos, wrist_rotation, grip);
     for (placement, (target, frame)) in placements.iter().zip(tips) {
-        let start = target - frame * Vector::Z * placement.press_m;
+        let start = target - frame * Vector::Z * (placement.press_m * grip.clamp(0.0, 1.0));
         let k = world.add_fingertip(tip, start, frame);
+        world.command(k, target, frame);
+    }
+}
+
+/// Commands every fingertip of `world` for the wrist pose and grip (see
+/// [`place_fingers`]).
+pub fn command_fingers(
+    world: &mut World,
+    placements: &[FingerPlacement],
+    index_slot: usize,
+    (index_pos, wrist_rotation): (Vector, Rotation),
+    grip: f32,
+) {
+    let (_, tips) = place_fingers(placements, index_slot, index_pos, wrist_rotation, grip);
+    for (k, (target, frame)) in tips.into_iter().enumerate() {
         world.command(k, target, frame);
     }
 }

@@ -6,7 +6,7 @@ use rand::Rng;
 use rapier3d::math::Rotation;
 use tactalign_data::recording::{EpisodeColumns, FrameArray, POSE_DIM};
 
-use crate::hand::{Hand, add_fingers, place_fingers};
+use crate::hand::{Hand, add_fingers, command_fingers, place_fingers};
 use crate::sensors::glove::{Glove, GloveSession};
 use crate::sensors::normal;
 use crate::sensors::skin::{Skin, SkinSession};
@@ -79,7 +79,8 @@ pub fn record(
     let Some(mut command) = first else {
         return Recording { columns: EpisodeColumns::default(), success: false };
     };
-    add_fingers(world, hand.tip, scene.placements(), INDEX_SLOT, command.index_pos, command.rotation);
+    let pose = (command.index_pos, command.rotation);
+    add_fingers(world, hand.tip, scene.placements(), INDEX_SLOT, pose, scene.grip(0.0));
     let k3 = 3 * fingers;
     let mut cols = [k3, POSE_DIM, POSE_DIM, k3, 6].map(FrameArray::with_width);
     let mut tactile_rows: Option<FrameArray> = None;
@@ -97,10 +98,8 @@ pub fn record(
         }
         let Some(next) = scene.expert(world, &contacts, world.time_s) else { break };
         command = next;
-        let (_, tips) = place_fingers(scene.placements(), INDEX_SLOT, command.index_pos, command.rotation);
-        for (k, (pos, frame)) in tips.into_iter().enumerate() {
-            world.command(k, pos, frame);
-        }
+        let grip = scene.grip(world.time_s);
+        command_fingers(world, scene.placements(), INDEX_SLOT, (command.index_pos, command.rotation), grip);
         world.step();
         scene.observe_step(world);
         step += 1;
@@ -138,7 +137,7 @@ fn push_frame(
         tips.extend([p.x, p.y, p.z].map(|v| v + noise(hand.pose_noise_m)));
     }
     let recorded_rotation = command.rotation * hand.wrist_offset;
-    let (wrist_pos, _) = place_fingers(scene.placements(), INDEX_SLOT, command.index_pos, command.rotation);
+    let (wrist_pos, _) = place_fingers(scene.placements(), INDEX_SLOT, command.index_pos, command.rotation, 1.0);
     let r = rotvec(recorded_rotation);
     let wrist = [wrist_pos.x, wrist_pos.y, wrist_pos.z].map(|v| v + noise(hand.pose_noise_m));
     let wrist = [wrist[0], wrist[1], wrist[2], r[0], r[1], r[2]];

@@ -99,11 +99,9 @@ impl SynthConfig {
             Preset::Paper => (100, 20, 50, 600.0, 1500),
         };
         Self {
-            // Insertion and lid closing have scenes, but their demonstrations start and
-            // end gripping the part, so the glove baseline (SPEC 1.1: non-contact
-            // frames at both ends) cannot be estimated yet; they join once the grasp
-            // opens at both ends.
-            tasks: vec![Task::Pivoting],
+            tasks: vec![Task::Pivoting, Task::Insertion, Task::LidClosing],
+            // The paper aligns on pivoting and insertion; insertion joins the
+            // alignment set once the flow is re-measured on it.
             alignment_tasks: vec![Task::Pivoting],
             human_seen,
             human_per_other_object: other,
@@ -363,7 +361,7 @@ pub fn synth(
                 }
                 let mut kept = Vec::new();
                 let mut attempts = 0;
-                while kept.len() < wanted && attempts < 3 * wanted {
+                while kept.len() < wanted && attempts < 4 * wanted + 4 {
                     attempts += 1;
                     progress(&format!("{task} demos ({embodiment}, {})", object.name), kept.len(), wanted);
                     // Object poses are estimated only for the alignment demonstrations

@@ -2,20 +2,25 @@
 //! aligned and pushed onto a fixed counterpart (an adapter's plug into an outlet, a
 //! lid's skirt over a bottle's neck).
 //!
-//! **The grip.** The part hangs in the fingers by friction: each gripping fingertip is
-//! commanded past the surface it touches ([`FingerPlacement::press_m`]), so it squeezes
-//! with its own compliance and the part can slip, tilt or be pushed back in the grip
-//! when it meets the world. Where the fingers hold the part is drawn per episode (the
-//! randomised grasp), so the part's position relative to the fingertips varies.
+//! **The grip.** The part starts on a holder beside the counterpart with the fingers
+//! open around it; the grip closes on a fixed schedule ([`grip_schedule`]) and the part
+//! then hangs in the fingers by friction: each gripping fingertip is commanded past the
+//! surface it touches ([`FingerPlacement::press_m`]), so it squeezes with its own
+//! compliance and the part can slip, tilt or be pushed back in the grip when it meets the
+//! world. Where the fingers hold the part is drawn per episode (the randomised grasp), so
+//! the part's position relative to the fingertips varies. Demonstrations open the grip
+//! again at the end: both ends of an episode are free of contact, as the glove's
+//! baseline needs (SPEC 1.1).
 //!
 //! **The demonstrator** works from what its fingers feel. Its *load* is the weight the
 //! fingertips carry, `-Σ F_z` of their contact forces (N); *support* is the load before
-//! contact minus the load now, the force the counterpart pushes back with. It moves the
-//! part's mating point over where it believes the counterpart is (a few millimetres
-//! off), lowers it until support appears (contact), searches along a spiral with a light
-//! press until support vanishes (the part dropped into place), pushes down until support
-//! rises again (seated), holds, and is done. A jam before the seating depth (a cocked part) makes it
-//! lift clear and come down again where it was.
+//! contact minus the load now, the force the counterpart pushes back with. It lifts the
+//! part off its holder, carries its mating point over where it believes the counterpart
+//! is (a few millimetres off), lowers it until support appears (contact), searches along
+//! a spiral with a light press until support vanishes (the part dropped into place),
+//! pushes down until support rises again (seated), holds, lets go and draws back. A jam
+//! before the seating depth (a cocked part) makes it lift clear and come down again where
+//! it was.
 
 use rapier3d::math::{Rotation, Vector};
 use rapier3d::prelude::*;
@@ -79,8 +84,10 @@ pub struct MatePlan {
     /// From the index fingertip's command to the part's mating point, metres (the
     /// demonstrator sees where the part sits in its grip).
     pub mate_offset: Vector,
-    /// The mating point at the start, metres, world frame.
+    /// The mating point at the start (the part on its holder), metres, world frame.
     pub start: Vector,
+    /// How high the part is lifted off its holder before it is carried, metres.
+    pub lift_m: f32,
     /// Where the demonstrator believes the counterpart is: its axis (x, y) and the
     /// height of its face (z), metres.
     pub aim: Vector,
@@ -102,12 +109,36 @@ pub struct MatePlan {
     pub hold_s: f32,
 }
 
+/// The grip opens fully until this time, seconds.
+pub const GRIP_OPEN_UNTIL_S: f64 = 0.25;
+/// The grip is closed from this time on, seconds.
+pub const GRIP_CLOSED_FROM_S: f64 = 0.5;
+/// Letting go and drawing back, seconds each.
+const RELEASE_S: f64 = 0.3;
+const RETREAT_S: f64 = 0.5;
+
+/// How closed the grip is at `t_s` while the part is held (0 open, 1 closed): open,
+/// closing linearly, closed (the same in demonstrations and rollouts).
+pub fn grip_schedule(t_s: f64) -> f32 {
+    ((t_s - GRIP_OPEN_UNTIL_S) / (GRIP_CLOSED_FROM_S - GRIP_OPEN_UNTIL_S)).clamp(0.0, 1.0) as f32
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
+    /// The grip closes around the part on its holder.
+    Grasp,
+    /// Lifting the part off the holder.
+    Lift,
+    /// Carrying the part over the counterpart and lowering it until contact.
     Approach,
     Search,
     Insert,
+    /// Seated, pressing; since when.
     Hold(f64),
+    /// Opening the grip; since when.
+    Release(f64),
+    /// Drawing the open hand back; since when.
+    Retreat(f64),
     Done,
 }
 
@@ -137,19 +168,17 @@ pub struct MateExpert {
 
 /// Contact is felt once support exceeds this, newtons.
 const CONTACT_N: f32 = 0.25;
-/// The load before contact is averaged from this time on, seconds (the grip settles).
-const SETTLE_S: f64 = 0.3;
-/// Lift after a jam, metres.
-const LIFT_M: f32 = 0.004;
 /// Support above the press by this much means the part seated or jammed, newtons.
 const SEAT_N: f32 = 0.8;
+/// Lift after a jam, metres.
+const LIFT_M: f32 = 0.004;
 
 impl MateExpert {
     /// A demonstrator following `plan`.
     pub fn new(plan: MatePlan) -> Self {
         Self {
             plan,
-            phase: Phase::Approach,
+            phase: Phase::Grasp,
             mate: plan.start,
             aim: plan.aim,
             last_t: 0.0,
@@ -169,6 +198,20 @@ impl MateExpert {
         -contacts.iter().map(|c| c.force_world_n.z).sum::<f32>()
     }
 
+    /// Whether the part is gripped and lifted off its holder (the approach has begun).
+    pub fn in_hand(&self) -> bool {
+        !matches!(self.phase, Phase::Grasp | Phase::Lift)
+    }
+
+    /// How closed the grip is at `t_s`: [`grip_schedule`] until the demonstrator lets go.
+    pub fn grip(&self, t_s: f64) -> f32 {
+        match self.phase {
+            Phase::Release(since) => 1.0 - ((t_s - since) / RELEASE_S).clamp(0.0, 1.0) as f32,
+            Phase::Retreat(_) | Phase::Done => 0.0,
+            _ => grip_schedule(t_s),
+        }
+    }
+
     /// The next command at `t_s` from the fingertips' contacts; `None` once done.
     pub fn command(&mut self, contacts: &[FingertipContact], t_s: f64) -> Option<WristCommand> {
         let p = self.plan;
@@ -179,10 +222,22 @@ impl MateExpert {
         let support = if n > 0 { sum / n as f32 - load } else { 0.0 };
         let search_z = |contact_z: f32| contact_z - p.press_n / p.grip_stiffness;
         match self.phase {
+            Phase::Grasp => {
+                if t_s >= GRIP_CLOSED_FROM_S + 0.1 {
+                    self.phase = Phase::Lift;
+                }
+            }
+            Phase::Lift => {
+                self.mate.z += 0.5 * p.speed * dt;
+                if self.mate.z >= p.start.z + p.lift_m {
+                    self.phase = Phase::Approach;
+                }
+            }
             Phase::Approach => {
                 // Contact counts once the part hung free since the approach began.
                 self.free |= support < 0.5 * CONTACT_N;
-                if t_s >= SETTLE_S && n >= 2 && self.free && support > CONTACT_N {
+                let to_aim = Vector::new(self.aim.x - self.mate.x, self.aim.y - self.mate.y, 0.0);
+                if n >= 2 && self.free && support > CONTACT_N {
                     // The face's height is the first contact's; a retry keeps it.
                     if !self.touched {
                         self.contact_z = self.mate.z;
@@ -192,13 +247,16 @@ impl MateExpert {
                     // Contact far below the face: the part went straight in and seated.
                     let seated = self.mate.z < p.aim.z - 0.5 * p.seat_depth_m;
                     self.phase = if seated { Phase::Hold(t_s) } else { Phase::Search };
-                } else {
-                    if t_s >= SETTLE_S && !self.touched {
+                } else if to_aim.length() > 1e-4 {
+                    // Carry the part across first (the load it carries is felt on the way).
+                    if !self.touched {
                         self.load_before = (sum + load, n + 1);
                     }
-                    let to_aim = Vector::new(self.aim.x - self.mate.x, self.aim.y - self.mate.y, 0.0);
-                    let step = (p.speed * dt).min(to_aim.length());
-                    self.mate += to_aim.normalize_or_zero() * step;
+                    self.mate += to_aim.normalize_or_zero() * (p.speed * dt).min(to_aim.length());
+                } else {
+                    if !self.touched && n < 2 {
+                        self.load_before = (sum + load, n + 1);
+                    }
                     self.mate.z -= 0.5 * p.speed * dt;
                 }
             }
@@ -246,6 +304,17 @@ impl MateExpert {
             }
             Phase::Hold(since) => {
                 if t_s - since >= f64::from(p.hold_s) {
+                    self.phase = Phase::Release(t_s);
+                }
+            }
+            Phase::Release(since) => {
+                if t_s - since >= RELEASE_S {
+                    self.phase = Phase::Retreat(t_s);
+                }
+            }
+            Phase::Retreat(since) => {
+                self.mate.z += 0.5 * p.speed * dt;
+                if t_s - since >= RETREAT_S {
                     self.phase = Phase::Done;
                 }
             }

@@ -4,8 +4,9 @@
 //!
 //! The adapter is a box (the paper's height, 40 or 50 mm square) with a plug block
 //! under it; the outlet is a block with a rectangular hole [`CLEARANCE_M`] wider than
-//! the plug on each side, placed a few millimetres differently each episode. The grip
-//! height, its offset along the adapter and the squeeze are drawn per episode.
+//! the plug on each side, placed a few millimetres differently each episode. The adapter
+//! starts on a holder [`HOLDER_DISTANCE_M`] away; the grip height, its offset along the
+//! adapter and the squeeze are drawn per episode.
 //!
 //! Frames: world z up; the adapter's length along x, width along y (gripped on its
 //! ±y faces), height along z.
@@ -30,6 +31,8 @@ pub const HOLE_DEPTH_M: f32 = 0.02;
 pub const PLUG_HALF_M: [f32; 3] = [0.004, 0.008, 0.008];
 /// Play between plug and hole on each side, metres.
 pub const CLEARANCE_M: f32 = 0.0008;
+/// How far the holder stands from the hole (-x), metres.
+pub const HOLDER_DISTANCE_M: f32 = 0.07;
 /// Friction between the plug and the outlet.
 pub const PLUG_FRICTION: f32 = 0.1;
 /// Success: the plug is in at least this share of its length.
@@ -73,11 +76,14 @@ impl Insertion {
         static_box(world, Vector::new(hole.x - hx, -e, bottom), Vector::new(hole.x + hx, hole.y - hy, top), 0.5);
         static_box(world, Vector::new(hole.x - hx, hole.y + hy, bottom), Vector::new(hole.x + hx, e, top), 0.5);
 
-        // The adapter, its plug's tip 15-30 mm above the outlet, off the hole.
+        // The adapter stands on a holder beside the outlet, its plug's tip 15-30 mm
+        // above the outlet's face.
         let half = body_half(&object);
-        let offset = Vector::new(uniform(rng, -0.01, 0.01), uniform(rng, -0.01, 0.01), 0.0);
+        let offset = Vector::new(-HOLDER_DISTANCE_M, uniform(rng, -0.01, 0.01), 0.0);
         let tip_z = OUTLET_TOP_M + uniform(rng, 0.015, 0.03);
         let centre = hole + offset + Vector::new(0.0, 0.0, tip_z - OUTLET_TOP_M + 2.0 * pz + half.z);
+        let (at, post) = (Vector::new(centre.x, centre.y, 0.0), Vector::new(0.9 * px, 0.9 * py, 0.0));
+        static_box(world, at - post, at + post + Vector::new(0.0, 0.0, tip_z), 0.5);
         let body = RigidBodyBuilder::dynamic().translation(centre).can_sleep(false).build();
         let adapter = world.physics.insert_body(body);
         let collider = ColliderBuilder::cuboid(half.x, half.y, half.z).mass(0.9 * object.mass_kg);
@@ -115,6 +121,7 @@ impl Insertion {
         let plan = MatePlan {
             mate_offset: tip - index_target,
             start: tip,
+            lift_m: 0.01,
             aim: hole + Vector::new(rho * a.cos(), rho * a.sin(), 0.0), // z: the outlet's face
             speed: hand.speed * uniform(rng, 0.02 - 0.004 * v, 0.026 + 0.004 * v),
             press_n: uniform(rng, 0.4, 0.5 + 0.3 * v),
@@ -170,7 +177,15 @@ impl Scene for Insertion {
     }
 
     fn time_limit_s(&self) -> f64 {
-        20.0
+        30.0
+    }
+
+    fn grip(&self, t_s: f64) -> f32 {
+        self.expert.grip(t_s)
+    }
+
+    fn in_hand(&self) -> bool {
+        self.expert.in_hand()
     }
 }
 

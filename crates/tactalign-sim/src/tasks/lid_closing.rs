@@ -6,9 +6,9 @@
 //! of its width and [`NECK_HEIGHT_M`] tall; the lid is a top with a skirt
 //! [`CLEARANCE_M`] wider than the neck. Bottle, neck and lid are square in section
 //! (Rapier's cylinders kept stale face contacts against flat faces). The thumb holds the
-//! skirt on -y, the index, middle and ring fingertips side by side on +y; the grip height
-//! and squeeze are drawn per episode, and the bottle stands a few millimetres
-//! differently each time.
+//! skirt on -y, the index, middle and ring fingertips side by side on +y. The lid starts
+//! on a holder [`HOLDER_DISTANCE_M`] away; the grip height and squeeze are drawn per
+//! episode, and the bottle stands a few millimetres differently each time.
 
 use rand::Rng;
 use rapier3d::math::{Pose, Vector};
@@ -34,6 +34,8 @@ pub const SKIRT_WALL_M: f32 = 0.0025;
 pub const SKIRT_HEIGHT_M: f32 = 0.012;
 /// Thickness of the lid's top, metres.
 pub const TOP_THICKNESS_M: f32 = 0.004;
+/// How far the lid's holder stands from the neck (-x), metres.
+pub const HOLDER_DISTANCE_M: f32 = 0.1;
 /// Friction between lid and neck (smooth plastic).
 pub const NECK_FRICTION: f32 = 0.1;
 /// Success: the lid's top rests within this of the neck's rim, metres.
@@ -77,13 +79,15 @@ impl LidClosing {
             .friction_combine_rule(CoefficientCombineRule::Min);
         world.physics.insert_collider(neck_box.build(), None);
 
-        // The lid, its skirt's rim 15-30 mm above the neck, off its axis. Body origin:
-        // the centre of the top.
+        // The lid on a holder beside the bottle, its skirt's rim 15-30 mm above the
+        // neck. Body origin: the centre of the top.
         let inner = neck_r + CLEARANCE_M;
         let outer = inner + SKIRT_WALL_M;
-        let offset = Vector::new(uniform(rng, -0.01, 0.01), uniform(rng, -0.01, 0.01), 0.0);
+        let offset = Vector::new(-HOLDER_DISTANCE_M, uniform(rng, -0.01, 0.01), 0.0);
         let rim_z = height + uniform(rng, 0.015, 0.03);
         let centre = Vector::new(neck.x + offset.x, neck.y + offset.y, rim_z + SKIRT_HEIGHT_M + TOP_THICKNESS_M / 2.0);
+        let (at, post) = (Vector::new(centre.x, centre.y, 0.0), Vector::new(0.008, 0.008, 0.0));
+        static_box(world, at - post, at + post + Vector::new(0.0, 0.0, rim_z + SKIRT_HEIGHT_M), 0.5);
         let body = RigidBodyBuilder::dynamic().translation(centre).can_sleep(false).build();
         let lid = world.physics.insert_body(body);
         let top = ColliderBuilder::cuboid(outer, outer, TOP_THICKNESS_M / 2.0);
@@ -125,6 +129,7 @@ impl LidClosing {
         let plan = MatePlan {
             mate_offset: rim - index_target,
             start: rim,
+            lift_m: SKIRT_HEIGHT_M + 0.008,
             aim: neck + Vector::new(rho * a.cos(), rho * a.sin(), 0.0), // z: the neck's rim
             speed: hand.speed * uniform(rng, 0.02 - 0.004 * v, 0.026 + 0.004 * v),
             press_n: uniform(rng, 0.4, 0.5 + 0.3 * v),
@@ -175,7 +180,15 @@ impl Scene for LidClosing {
     }
 
     fn time_limit_s(&self) -> f64 {
-        20.0
+        30.0
+    }
+
+    fn grip(&self, t_s: f64) -> f32 {
+        self.expert.grip(t_s)
+    }
+
+    fn in_hand(&self) -> bool {
+        self.expert.in_hand()
     }
 }
 

@@ -60,6 +60,17 @@ pub trait Scene {
     fn expert(&mut self, world: &World, contacts: &[FingertipContact], t_s: f64) -> Option<WristCommand>;
     /// Longest episode, seconds.
     fn time_limit_s(&self) -> f64;
+    /// How closed the grip is at `t_s` (0 open, 1 closed; see
+    /// [`crate::hand::place_fingers`]). A grip closes and opens on the scene's
+    /// schedule, not through the action.
+    fn grip(&self, _t_s: f64) -> f32 {
+        1.0
+    }
+    /// Whether the task proper has begun: a grasped part is gripped and lifted off its
+    /// holder. Closed-loop rollouts hand over to the policy from here.
+    fn in_hand(&self) -> bool {
+        true
+    }
 }
 
 /// A benchmark task.
