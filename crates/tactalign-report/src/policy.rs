@@ -105,15 +105,22 @@ fn pct(rate: f64) -> String {
     format!("{:.0} %", 100.0 * rate)
 }
 
-/// The mean, with the spread over trained policies when there are several.
-fn average_cell(a: &VariantAverage) -> String {
-    let n = a.per_policy.len();
+/// A mean success rate, with the spread of the per-policy averages when several
+/// policies were trained.
+fn average_cell(rate: f64, per_policy: &[f64]) -> String {
+    let n = per_policy.len();
     if n < 2 {
-        return pct(a.success_rate);
+        return pct(rate);
     }
-    let mean = a.per_policy.iter().sum::<f64>() / n as f64;
-    let std = (a.per_policy.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
-    format!("{} (± {:.0} over {n} policies)", pct(a.success_rate), 100.0 * std)
+    let mean = per_policy.iter().sum::<f64>() / n as f64;
+    let std = (per_policy.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    format!("{} (± {:.0} over {n} policies)", pct(rate), 100.0 * std)
+}
+
+/// The mean success rate over `objects`.
+fn object_mean(objects: Option<&BTreeMap<String, ObjectResult>>) -> f64 {
+    let rs: Vec<f64> = objects.map(|o| o.values().map(|r| r.success_rate).collect()).unwrap_or_default();
+    rs.iter().sum::<f64>() / rs.len().max(1) as f64
 }
 
 fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
@@ -147,13 +154,28 @@ fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
             }
             let _ = writeln!(s, "| {task} / {category} | {} |", cells.join(" | "));
         }
+        let policies = report.policies.get(task);
+        let mut cells: Vec<String> = variants
+            .iter()
+            .map(|v| {
+                let per_policy = policies.and_then(|p| p.get(v)).map_or(&[][..], Vec::as_slice);
+                average_cell(object_mean(by_variant.get(v)), per_policy)
+            })
+            .collect();
+        if with_reference {
+            cells.push(pct(object_mean(report.reference.get(task))));
+        }
+        let _ = writeln!(s, "| **{task} / average over objects** | {} |", cells.join(" | "));
     }
-    let mut cells: Vec<String> = variants.iter().map(|v| average_cell(&report.averages[v])).collect();
-    if with_reference {
-        let rs: Vec<f64> = report.reference.values().flat_map(|o| o.values()).map(|r| r.success_rate).collect();
-        cells.push(pct(rs.iter().sum::<f64>() / rs.len().max(1) as f64));
+    if report.tasks.len() > 1 {
+        let mut cells: Vec<String> = variants.iter().map(|v| pct(report.averages[v].success_rate)).collect();
+        if with_reference {
+            let rs: Vec<f64> = report.reference.values().flat_map(|o| o.values()).map(|r| r.success_rate).collect();
+            cells.push(pct(rs.iter().sum::<f64>() / rs.len().max(1) as f64));
+        }
+        let _ = writeln!(s, "| **all tasks, average over objects** | {} |", cells.join(" | "));
     }
-    let _ = writeln!(s, "| **average over objects** | {} |\n", cells.join(" | "));
+    s.push('\n');
 
     let _ = writeln!(s, "## Per object (successes / rollouts)\n");
     s.push_str(&header("task / object (category)"));
