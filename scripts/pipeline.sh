@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The whole method on the synthetic benchmark, stage by stage, with one preset:
-# benchmark -> encoders -> latents -> pseudo-pairs -> flow -> alignment report
+# benchmark -> encoders -> latents -> pseudo-pairs -> flow (and the oracle's) -> alignment report
 # -> per task: co-training latents -> the four policy variants -> rollouts and policy report.
 #
 #   scripts/pipeline.sh [PRESET] [OUT]      # defaults: default runs/bench
@@ -35,8 +35,17 @@ done
 step "$out/pairs.safetensors" pairs --human "$out/alignment_human" --robot "$out/alignment_robot" --out "$out/pairs.safetensors"
 step "$out/flow/checkpoints/last" train-flow --human-latents "$lat/alignment_human.safetensors" \
   --robot-latents "$lat/alignment_robot.safetensors" --pairs "$out/pairs.safetensors" --preset "$preset" --out "$out/flow"
+# The ceiling the pseudo-pairs are measured against: the same flow on pairs matched by ground-truth force.
+step "$out/pairs_oracle.safetensors" pairs --oracle --human "$out/alignment_human" --robot "$out/alignment_robot" \
+  --out "$out/pairs_oracle.safetensors"
+step "$out/flow_oracle/checkpoints/last" train-flow --human-latents "$lat/alignment_human.safetensors" \
+  --robot-latents "$lat/alignment_robot.safetensors" --pairs "$out/pairs_oracle.safetensors" --preset "$preset" \
+  --out "$out/flow_oracle"
 step "$out/report/alignment.json" eval-alignment --flow "$out/flow" --human-latents "$lat/alignment_human.safetensors" \
-  --robot-latents "$lat/alignment_robot.safetensors" --pairs "$out/pairs.safetensors" --report "$out/report"
+  --robot-latents "$lat/alignment_robot.safetensors" --pairs "$out/pairs.safetensors" --report "$out/report" \
+  --robot-force "$out/force_robot" --human-force "$out/force_human" \
+  --robot-encoder "$out/encoder_robot" --human-encoder "$out/encoder_human" --probe-preset "$preset" \
+  --oracle-flow "$out/flow_oracle"
 policies=()
 for task in "${tasks[@]}"; do
   step "$lat/cotrain_${task}_human_aligned.safetensors" align --flow "$out/flow" \

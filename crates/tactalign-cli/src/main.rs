@@ -10,15 +10,17 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use tactalign_data::lerobot::{WriteOptions, read_dataset, write_dataset};
-use tactalign_data::pairs::PairConfig;
+use tactalign_data::pairs::{PairConfig, Pairs};
 use tactalign_data::preprocess::SignalConfig;
 use tactalign_data::recording::{Dataset, Embodiment, Finger};
 use tactalign_data::sample::sample_dataset;
 use tactalign_data::summary::summarize;
 use tactalign_models::align::flow::{Flow, FlowConfig, train_flow};
-use tactalign_models::align::pairs::{load_pairs, pair_recordings, save_pairs};
+use tactalign_models::align::pairs::{load_pairs, oracle_recordings, pair_recordings, save_pairs};
 use tactalign_models::encoder::{Encoder, EncoderConfig, resume_spec, train_encoder};
-use tactalign_models::eval::alignment::evaluate_alignment;
+use tactalign_models::eval::alignment::{
+    AlignmentReport, ForceSet, Oracle, OracleForce, euler_steps_sweep, evaluate_alignment, force_transfer,
+};
 use tactalign_models::eval::encoder::{EncoderEvalConfig, evaluate_encoder};
 use tactalign_models::eval::policy::{ObjectResult, evaluate_expert, evaluate_policy};
 use tactalign_models::latents::Latents;
@@ -27,8 +29,30 @@ use tactalign_models::policy::{Policy, PolicyConfig, PolicyInputs, PolicySpec, V
 use tactalign_models::probe::ProbeConfig;
 use tactalign_models::train::TrainConfig;
 use tactalign_models::{Backend, device};
+use tactalign_report::alignment::AlignmentPlots;
 use tactalign_sim::synth::{MANIFEST, Manifest, Preset, SynthConfig, synth};
 use tactalign_sim::tasks::Task;
+
+/// Force-labelled recordings of both embodiments with their encoders: a force
+/// probe trained on robot latents is applied to glove latents, raw and aligned.
+#[derive(Debug, clap::Args)]
+struct ForceArgs {
+    /// The robot's force-labelled recording (the benchmark's `force_robot`).
+    #[arg(long)]
+    robot_force: PathBuf,
+    /// The glove's force-labelled recording (the benchmark's `force_human`).
+    #[arg(long)]
+    human_force: PathBuf,
+    /// The robot encoder that made the robot latents.
+    #[arg(long)]
+    robot_encoder: PathBuf,
+    /// The glove encoder that made the glove latents.
+    #[arg(long)]
+    human_encoder: PathBuf,
+    /// Probe schedule: `tiny`, `default` or `paper` (the paper's 100k steps at lr 1e-4).
+    #[arg(long, default_value = "default")]
+    probe_preset: Preset,
+}
 
 /// TactAlign: tactile human-to-robot policy transfer.
 #[derive(Debug, Parser)]
@@ -169,6 +193,14 @@ enum Command {
         /// Largest similarity kept.
         #[arg(long, default_value_t = 2.0)]
         delta: f64,
+        /// Pair by ground-truth force instead (the oracle coupling: each glove
+        /// sample with the `--n-nearest` robot samples of the same fingertip nearest
+        /// in force). A ceiling for evaluation, not the method.
+        #[arg(long)]
+        oracle: bool,
+        /// Seed of the oracle's random tie-breaks.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
     /// Train the rectified flow that carries glove latents into the robot's latent
     /// space, on pseudo-pairs (SPEC 1.5).
@@ -196,6 +228,10 @@ enum Command {
         /// Output latents file.
         #[arg(long)]
         out: PathBuf,
+        /// Euler steps (default: the flow's own, 100 at the default preset); fewer
+        /// is faster, see `report/alignment.md` for what it costs.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        steps: Option<u64>,
         /// `cpu` or `cuda`.
         #[arg(long, default_value = "cpu")]
         device: Backend,
@@ -222,9 +258,16 @@ enum Command {
         /// Points per side in each EMD subsample.
         #[arg(long, default_value_t = 1000)]
         samples: usize,
-        /// Seeded subsamples averaged.
+        /// Seeded subsamples averaged (and seeded force-probe runs).
         #[arg(long, default_value_t = 5)]
         seeds: usize,
+        /// The force probe across embodiments (all four or none).
+        #[command(flatten)]
+        force: Option<ForceArgs>,
+        /// A flow trained on the oracle coupling (`pairs --oracle`): its figures
+        /// are reported beside ours as the ceiling.
+        #[arg(long)]
+        oracle_flow: Option<PathBuf>,
         /// `cpu` or `cuda`.
         #[arg(long, default_value = "cpu")]
         device: Backend,
@@ -443,15 +486,28 @@ fn eval_encoder_command(
     Ok(())
 }
 
-fn pairs_command(w: &mut impl Write, human: &Path, robot: &Path, out: &Path, cfg: PairConfig) -> anyhow::Result<()> {
-    let pairs = pair_recordings(human, robot, &cfg).context("cannot extract pseudo-pairs")?;
+fn pairs_command(
+    w: &mut impl Write,
+    [human, robot, out]: [&Path; 3],
+    cfg: PairConfig,
+    oracle: Option<u64>,
+) -> anyhow::Result<()> {
+    let pairs = match oracle {
+        Some(seed) => oracle_recordings(human, robot, &cfg, seed).context("cannot build the oracle coupling")?,
+        None => pair_recordings(human, robot, &cfg).context("cannot extract pseudo-pairs")?,
+    };
     save_pairs(&pairs, &cfg, out).with_context(|| format!("cannot write {}", out.display()))?;
     let c = pairs.counts;
-    writeln!(w, "human transitions        {:>9}", c.human_transitions)?;
-    writeln!(w, "robot transitions        {:>9}", c.robot_transitions)?;
+    let unit = if oracle.is_some() { "samples    " } else { "transitions" };
+    writeln!(w, "human {unit}        {:>9}", c.human_transitions)?;
+    writeln!(w, "robot {unit}        {:>9}", c.robot_transitions)?;
     writeln!(w, "  with a matching group  {:>9}", c.human_with_group)?;
-    writeln!(w, "pairs: {} nearest, S < {} {:>9}", cfg.n_nearest, cfg.delta, c.within_delta)?;
-    writeln!(w, "  contact-consistent     {:>9}", c.contact_consistent)?;
+    if oracle.is_some() {
+        writeln!(w, "oracle: {} nearest in force {:>9}", cfg.n_nearest, c.within_delta)?;
+    } else {
+        writeln!(w, "pairs: {} nearest, S < {} {:>9}", cfg.n_nearest, cfg.delta, c.within_delta)?;
+        writeln!(w, "  contact-consistent     {:>9}", c.contact_consistent)?;
+    }
     writeln!(w, "wrote {}", out.display())?;
     Ok(())
 }
@@ -480,9 +536,18 @@ fn train_flow_command(w: &mut impl Write, [human, robot, pairs_path]: [&Path; 3]
     Ok(())
 }
 
-fn align_command(w: &mut impl Write, flow: &Path, latents: &Path, out: &Path, backend: Backend) -> anyhow::Result<()> {
-    let model =
+fn align_command(
+    w: &mut impl Write,
+    flow: &Path,
+    [latents, out]: [&Path; 2],
+    steps: Option<u64>,
+    backend: Backend,
+) -> anyhow::Result<()> {
+    let mut model =
         Flow::load(flow, &device(backend)?).with_context(|| format!("cannot load the flow {}", flow.display()))?;
+    if let Some(steps) = steps {
+        model.spec.flow.euler_steps = usize::try_from(steps)?;
+    }
     let aligned = model.align(&read_latents(latents)?, latents)?;
     aligned.save(out).with_context(|| format!("cannot write {}", out.display()))?;
     writeln!(
@@ -495,23 +560,75 @@ fn align_command(w: &mut impl Write, flow: &Path, latents: &Path, out: &Path, ba
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
 fn eval_alignment_command(
     w: &mut impl Write,
-    flow: &Path,
+    (flow, oracle_flow): (&Path, Option<&Path>),
     [human, robot, pairs_path]: [&Path; 3],
     report: &Path,
-    samples: usize,
-    seeds: usize,
+    (samples, seeds): (usize, usize),
+    force: Option<&ForceArgs>,
     backend: Backend,
 ) -> anyhow::Result<()> {
-    let model =
-        Flow::load(flow, &device(backend)?).with_context(|| format!("cannot load the flow {}", flow.display()))?;
+    let dev = device(backend)?;
+    let load_flow =
+        |path: &Path| Flow::load(path, &dev).with_context(|| format!("cannot load the flow {}", path.display()));
+    let model = load_flow(flow)?;
+    let oracle = oracle_flow.map(load_flow).transpose()?;
     let (h, r) = (read_latents(human)?, read_latents(robot)?);
     let pairs = load_pairs(pairs_path).with_context(|| format!("cannot read pairs {}", pairs_path.display()))?;
-    let aligned = model.align(&h, human)?;
-    let result = evaluate_alignment(&h, &aligned, &r, &pairs, samples, seeds)?;
-    let md = tactalign_report::alignment::alignment_report(report, &result)?;
+    let (mut result, embedded) = evaluate_alignment(&h, &r, &pairs, &model, samples, seeds)?;
+    let steps = model.spec.flow.euler_steps;
+    let mut sweep: Vec<usize> = [1, 2, 4, 8, 16].into_iter().filter(|&k| k < steps).collect();
+    sweep.push(steps);
+    result.euler_steps = euler_steps_sweep(&model, &h, &r, &result, &sweep)?;
+    if let Some(o) = &oracle {
+        let (o_result, _) = evaluate_alignment(&h, &r, &Pairs::default(), o, samples, seeds)?;
+        result.oracle = Some(Oracle {
+            n_pairs: o.spec.n_pairs,
+            emd_after: o_result.emd_after,
+            emd_gap_closed: o_result.emd_gap_closed,
+            force_l1: None,
+        });
+    }
+    let force = match force {
+        Some(f) => {
+            let load = |path: &Path| {
+                Encoder::load(path, &dev).with_context(|| format!("cannot load the encoder {}", path.display()))
+            };
+            let read =
+                |path: &Path| read_dataset(path).with_context(|| format!("cannot read dataset {}", path.display()));
+            let (robot_encoder, human_encoder) = (load(&f.robot_encoder)?, load(&f.human_encoder)?);
+            let (robot_data, human_data) = (read(&f.robot_force)?, read(&f.human_force)?);
+            let sets = [
+                ForceSet { encoder: &robot_encoder, dataset: &robot_data, path: &f.robot_force },
+                ForceSet { encoder: &human_encoder, dataset: &human_data, path: &f.human_force },
+            ];
+            let cfg = EncoderEvalConfig { probe: ProbeConfig::preset(f.probe_preset), seeds, test_share: 0.2 };
+            let also: Vec<&Flow> = oracle.iter().collect();
+            let measured = force_transfer(&sets[0], &sets[1], &model, &also, &cfg, &report.join("force_probes"))?;
+            result.force_l1 = Some(measured.l1);
+            if let (Some(o), Some(h2r_aligned)) = (result.oracle.as_mut(), measured.also.into_iter().next()) {
+                o.force_l1 = Some(OracleForce { h2r_aligned });
+            }
+            Some(measured.latents)
+        }
+        None => None,
+    };
+    // The first subsample of glove latents along the flow, at t = 0, 1/4, .. 1.
+    let at: Vec<usize> = (0..=4).map(|k| k * steps / 4).collect();
+    let subsample: Vec<f32> =
+        embedded.human_rows.iter().flat_map(|&i| h.row(i).unwrap_or_default().iter().copied()).collect();
+    let path: Vec<(f32, Vec<f32>)> =
+        at.iter().map(|&k| k as f32 / steps as f32).zip(model.align_path(&subsample, steps, &at)).collect();
+    let plots = AlignmentPlots { embedded: &embedded, path: &path, force: force.as_ref() };
+    let md = tactalign_report::alignment::alignment_report(report, &result, &plots)?;
+    print_alignment(w, &result)?;
+    writeln!(w, "report: {}", md.display())?;
+    Ok(())
+}
+
+/// The headline figures of an alignment report.
+fn print_alignment(w: &mut impl Write, result: &AlignmentReport) -> anyhow::Result<()> {
     writeln!(
         w,
         "EMD(H, R) {:.3} -> EMD(g(H), R) {:.3} (floor {:.3}): reduction {:.1} %, gap closed {:.1} %",
@@ -521,7 +638,25 @@ fn eval_alignment_command(
         100.0 * result.emd_reduction,
         100.0 * result.emd_gap_closed
     )?;
-    writeln!(w, "report: {}", md.display())?;
+    for row in &result.euler_steps {
+        let (k, after, gap) = (row.steps, row.emd_after, 100.0 * row.emd_gap_closed);
+        writeln!(w, "  {k:>3} Euler steps: EMD(g(H), R) {after:.3}, gap closed {gap:.1} %")?;
+    }
+    let e2 = &result.emd_2d;
+    writeln!(w, "2-D embedding: EMD {:.4} -> {:.4}: reduction {:.1} %", e2.before, e2.after, 100.0 * e2.reduction)?;
+    let axes = |m: [f64; 3]| format!("{:.3} / {:.3} / {:.3}", m[0], m[1], m[2]);
+    if let Some(f) = &result.force_l1 {
+        writeln!(w, "force L1 (Fx / Fy / Fz, N): R->R {}", axes(f.r2r.mean))?;
+        writeln!(w, "  H->R raw {} -> aligned {}", axes(f.h2r_raw.mean), axes(f.h2r_aligned.mean))?;
+        let [a, b, c] = f.h2r_reduction.map(|x| 100.0 * x);
+        writeln!(w, "  alignment cuts the H->R error by {a:.0} / {b:.0} / {c:.0} %")?;
+    }
+    if let Some(o) = &result.oracle {
+        writeln!(w, "oracle coupling: EMD(g(H), R) {:.3}, gap closed {:.1} %", o.emd_after, 100.0 * o.emd_gap_closed)?;
+        if let Some(f) = &o.force_l1 {
+            writeln!(w, "  H->R through the oracle flow {}", axes(f.h2r_aligned.mean))?;
+        }
+    }
     Ok(())
 }
 
@@ -767,15 +902,31 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             train_encoder_command(w, embodiment, data, dataset, &run)
         }
         Command::Encode { encoder, dataset, out, device } => encode_command(w, &encoder, &dataset, &out, device),
-        Command::Pairs { human, robot, out, lambda, n_nearest, delta } => {
-            pairs_command(w, &human, &robot, &out, PairConfig { lambda, n_nearest, delta })
+        Command::Pairs { human, robot, out, lambda, n_nearest, delta, oracle, seed } => {
+            let cfg = PairConfig { lambda, n_nearest, delta };
+            pairs_command(w, [&human, &robot, &out], cfg, oracle.then_some(seed))
         }
         Command::TrainFlow { human_latents, robot_latents, pairs, run } => {
             train_flow_command(w, [&human_latents, &robot_latents, &pairs], &run)
         }
-        Command::Align { flow, latents, out, device } => align_command(w, &flow, &latents, &out, device),
-        Command::EvalAlignment { flow, human_latents, robot_latents, pairs, report, samples, seeds, device } => {
-            eval_alignment_command(w, &flow, [&human_latents, &robot_latents, &pairs], &report, samples, seeds, device)
+        Command::Align { flow, latents, out, steps, device } => {
+            align_command(w, &flow, [&latents, &out], steps, device)
+        }
+        Command::EvalAlignment {
+            flow,
+            human_latents,
+            robot_latents,
+            pairs,
+            report,
+            samples,
+            seeds,
+            force,
+            oracle_flow,
+            device,
+        } => {
+            let inputs = [human_latents.as_path(), &robot_latents, &pairs];
+            let flows = (flow.as_path(), oracle_flow.as_deref());
+            eval_alignment_command(w, flows, inputs, &report, (samples, seeds), force.as_ref(), device)
         }
         Command::TrainPolicy { data, task, variant, robot_latents, human_latents, fingers, run } => {
             let fingers = if fingers.is_empty() { Finger::ALL.to_vec() } else { fingers };

@@ -101,11 +101,44 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
         ok(&["align", "--flow", "flow", "--latents", "lat_human.safetensors", "--out", "aligned.safetensors"], cwd);
     assert!(printed.contains("aligned") && cwd.join("aligned.safetensors").is_file(), "{printed}");
 
+    // The oracle coupling and its flow, the ceiling beside ours.
+    let printed = ok(
+        &[
+            "pairs",
+            "--oracle",
+            "--human",
+            "bench/alignment_human",
+            "--robot",
+            "bench/alignment_robot",
+            "--out",
+            "pairs_oracle.safetensors",
+        ],
+        cwd,
+    );
+    assert!(printed.contains("oracle: 3 nearest in force"), "{printed}");
+    ok(
+        &[
+            "train-flow",
+            "--human-latents",
+            "lat_human.safetensors",
+            "--robot-latents",
+            "lat_robot.safetensors",
+            "--pairs",
+            "pairs_oracle.safetensors",
+            "--preset",
+            "tiny",
+            "--out",
+            "flow_oracle",
+        ],
+        cwd,
+    );
     ok(
         &[
             "eval-alignment",
             "--flow",
             "flow",
+            "--oracle-flow",
+            "flow_oracle",
             "--human-latents",
             "lat_human.safetensors",
             "--robot-latents",
@@ -118,6 +151,16 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
             "60",
             "--seeds",
             "2",
+            "--robot-force",
+            "bench/force_robot",
+            "--human-force",
+            "bench/force_human",
+            "--robot-encoder",
+            "enc_robot",
+            "--human-encoder",
+            "enc_human",
+            "--probe-preset",
+            "tiny",
         ],
         cwd,
     );
@@ -126,6 +169,47 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     for key in ["emd_before", "emd_after", "emd_floor", "emd_reduction", "emd_gap_closed"] {
         assert!(report[key].as_f64().unwrap().is_finite(), "{key}: {report}");
     }
+    for key in ["before", "after", "reduction"] {
+        assert!(report["emd_2d"][key].as_f64().unwrap().is_finite(), "emd_2d.{key}: {report}");
+    }
+    for key in ["r2r", "h2r_raw", "h2r_aligned"] {
+        for stat in ["mean", "std"] {
+            let axes = report["force_l1"][key][stat].as_array().unwrap();
+            assert!(axes.len() == 3 && axes.iter().all(|v| v.as_f64().unwrap() >= 0.0), "force_l1.{key}: {report}");
+        }
+    }
+    assert!(report["oracle"]["emd_gap_closed"].as_f64().unwrap().is_finite(), "{report}");
+    assert_eq!(report["oracle"]["force_l1"]["h2r_aligned"]["mean"].as_array().unwrap().len(), 3, "{report}");
+    // The tiny flow integrates with 10 steps: the sweep ends at the flow's own.
+    let steps: Vec<u64> =
+        report["euler_steps"].as_array().unwrap().iter().map(|r| r["steps"].as_u64().unwrap()).collect();
+    assert_eq!(steps, [1, 2, 4, 8, 10]);
+    assert_eq!(report["euler_steps"][4]["emd_after"], report["emd_after"]);
+    for png in ["latents_2d.png", "flow_over_t.png"] {
+        assert!(std::fs::metadata(cwd.join("report").join(png)).unwrap().len() > 1000, "{png}");
+    }
+    // Without all four force arguments, clap refuses with the missing ones named.
+    let out = tactalign(
+        &[
+            "eval-alignment",
+            "--flow",
+            "flow",
+            "--human-latents",
+            "lat_human.safetensors",
+            "--robot-latents",
+            "lat_robot.safetensors",
+            "--pairs",
+            "pairs.safetensors",
+            "--report",
+            "report2",
+            "--robot-force",
+            "bench/force_robot",
+        ],
+        cwd,
+    );
+    let text = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success() && text.contains("--human-force"), "{text}");
+    assert!(!cwd.join("report2").exists());
     assert!(report["emd_before"].as_f64().unwrap() > report["emd_floor"].as_f64().unwrap());
     assert_eq!(report["n_pairs"].as_u64().unwrap() as usize, kept);
     assert!(report["pair_coverage"]["robot"].as_f64().unwrap() > 0.0);

@@ -161,6 +161,28 @@ impl Batches for ProbeData {
     }
 }
 
+/// Trains a fresh probe with seed `seed` on standardised `(N, inputs)` features
+/// `x` and `(N, outputs)` targets `y`; its run directory is `run`.
+#[allow(clippy::too_many_arguments)]
+pub fn fit_probe(
+    cfg: &ProbeConfig,
+    inputs: usize,
+    outputs: usize,
+    loss: ProbeLoss,
+    [x, y]: [Vec<f32>; 2],
+    seed: u64,
+    run: &std::path::Path,
+    device: &Device,
+) -> Result<Probe> {
+    let mut cfg = cfg.clone();
+    cfg.train.seed = seed;
+    let train_device = device.clone().autodiff();
+    train_device.seed(seed);
+    let data = ProbeData::new(inputs, outputs, x, y)?;
+    let probe = Probe::new(&cfg, inputs, outputs, loss, &train_device);
+    Ok(crate::train::fit(probe, &data, None, &Default::default(), &cfg.train, run, false)?.valid())
+}
+
 /// Outputs of `probe` for standardised `(N, inputs)` features, `(N, outputs)`.
 pub fn predict(probe: &Probe, x: &[f32], inputs: usize, device: &Device) -> Vec<f32> {
     let mut out = Vec::new();

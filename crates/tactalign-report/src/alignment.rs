@@ -1,20 +1,115 @@
-//! `report/alignment.{json,md}`: what `tactalign eval-alignment` measured (see
-//! [`tactalign_models::eval::alignment`]).
+//! `report/alignment.{json,md}` and its plots: what `tactalign eval-alignment`
+//! measured (see [`tactalign_models::eval::alignment`]).
+//!
+//! - `latents_2d.png`: the 2-D embedding of H, R and g(H), coloured by embodiment
+//!   and, where force-labelled recordings were given, by normalised force.
+//! - `flow_over_t.png`: the glove subsample carried through the flow, t = 0 .. 1.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use tactalign_models::eval::alignment::AlignmentReport;
+use tactalign_models::eval::alignment::{AlignmentReport, Embedded, ForceLatents};
 
 use crate::ReportError;
+use crate::plot::{Colors, HUMAN, ROBOT, ScatterLayer, ScatterPanel, THIRD, scatter};
 
-/// Writes `alignment.json` and `alignment.md` into `dir`; returns the Markdown path.
-pub fn alignment_report(dir: &Path, report: &AlignmentReport) -> Result<PathBuf, ReportError> {
+/// The paper's figures (TactAlign, Sec. "Tactile Alignment" and App.), for the
+/// Markdown beside ours.
+mod paper {
+    /// EMD on the 2-D UMAP embedding before and after alignment, and the reduction.
+    pub const EMD_2D: [f64; 3] = [0.091, 0.020, 0.78];
+    /// Reduction of the H->R force error by alignment (Fx, Fy, Fz).
+    pub const FORCE_REDUCTION: [f64; 3] = [0.98, 0.99, 0.93];
+}
+
+/// What the plots draw besides the report's numbers.
+pub struct AlignmentPlots<'a> {
+    /// The embedding and the first subsample in it.
+    pub embedded: &'a Embedded,
+    /// The glove subsample along the flow: `(time, (n, d) latents)` per snapshot.
+    pub path: &'a [(f32, Vec<f32>)],
+    /// The force-probe latents, where force-labelled recordings were given.
+    pub force: Option<&'a ForceLatents>,
+}
+
+fn points(flat: &[f32]) -> Vec<(f32, f32)> {
+    flat.chunks_exact(2).map(|p| (p[0], p[1])).collect()
+}
+
+fn one(flat: &[f32], color: plotters::style::RGBColor, label: &str) -> ScatterLayer {
+    ScatterLayer { points: points(flat), colors: Colors::One(color, label.into()) }
+}
+
+/// `|F|` scaled by the 99th percentile of `reference`, clamped to `[0, 1]`.
+fn normalised(force: &[f32], reference: &[f32]) -> Vec<f32> {
+    let mut sorted: Vec<f32> = reference.iter().copied().filter(|f| f.is_finite()).collect();
+    sorted.sort_by(f32::total_cmp);
+    let scale = sorted.get(sorted.len() * 99 / 100).copied().unwrap_or(1.0).max(1e-6);
+    force.iter().map(|f| (f / scale).clamp(0.0, 1.0)).collect()
+}
+
+fn draw(dir: &Path, plots: &AlignmentPlots<'_>) -> Result<Vec<String>, ReportError> {
+    let e = plots.embedded;
+    let mut panels = vec![
+        ScatterPanel {
+            title: "before: H and R".into(),
+            layers: vec![one(&e.robot, ROBOT, "R"), one(&e.human, HUMAN, "H")],
+        },
+        ScatterPanel {
+            title: "after: g(H) and R".into(),
+            layers: vec![one(&e.robot, ROBOT, "R"), one(&e.aligned, THIRD, "g(H)")],
+        },
+        ScatterPanel {
+            title: "all three".into(),
+            layers: vec![one(&e.human, HUMAN, "H"), one(&e.robot, ROBOT, "R"), one(&e.aligned, THIRD, "g(H)")],
+        },
+    ];
+    if let Some(f) = plots.force {
+        let viridis = |latents: &[f32], force: &[f32], reference: &[f32]| ScatterLayer {
+            points: points(&e.project(latents)),
+            colors: Colors::Viridis(normalised(force, reference)),
+        };
+        panels.extend([
+            ScatterPanel {
+                title: "force-plate R, by |F| / p99".into(),
+                layers: vec![viridis(&f.robot, &f.robot_force, &f.robot_force)],
+            },
+            ScatterPanel {
+                title: "force-plate H, by |F| / p99".into(),
+                layers: vec![viridis(&f.human, &f.human_force, &f.human_force)],
+            },
+            ScatterPanel {
+                title: "force-plate g(H), by |F| / p99 (H)".into(),
+                layers: vec![viridis(&f.aligned, &f.human_force, &f.human_force)],
+            },
+        ]);
+    }
+    scatter(&dir.join("latents_2d.png"), &panels, 3, false)?;
+    let flow: Vec<ScatterPanel> = plots
+        .path
+        .iter()
+        .map(|(t, latents)| ScatterPanel {
+            title: format!("t = {t:.2}"),
+            layers: vec![one(&e.robot, ROBOT, "R"), one(&e.project(latents), THIRD, "glove along the flow")],
+        })
+        .collect();
+    scatter(&dir.join("flow_over_t.png"), &flow, flow.len(), true)?;
+    Ok(vec!["latents_2d.png".into(), "flow_over_t.png".into()])
+}
+
+/// Writes `alignment.json`, `alignment.md` and the plots into `dir`; returns the
+/// Markdown path.
+pub fn alignment_report(
+    dir: &Path,
+    report: &AlignmentReport,
+    plots: &AlignmentPlots<'_>,
+) -> Result<PathBuf, ReportError> {
     std::fs::create_dir_all(dir).map_err(|source| ReportError::Io { source, path: dir.into() })?;
     let path = dir.join("alignment.json");
     let json =
         serde_json::to_string_pretty(report).map_err(|source| ReportError::Json { source, path: path.clone() })?;
     std::fs::write(&path, json + "\n").map_err(|source| ReportError::Io { source, path })?;
+    let pngs = draw(dir, plots)?;
     let r = report;
     let mut s = String::new();
     let _ = writeln!(s, "# Tactile alignment\n");
@@ -38,11 +133,81 @@ pub fn alignment_report(dir: &Path, report: &AlignmentReport) -> Result<PathBuf,
     let _ = writeln!(
         s,
         "{} pseudo-pairs; they use {:.1} % of the human latents and {:.1} % of the robot latents \
-         (the aligned glove latents can only be as spread as the robot side of the pairs).",
+         (the aligned glove latents can only be as spread as the robot side of the pairs).\n",
         r.n_pairs,
         100.0 * r.pair_coverage.human,
         100.0 * r.pair_coverage.robot
     );
+    if let Some(o) = &r.oracle {
+        let _ = writeln!(
+            s,
+            "The ceiling: a flow trained the same way on the oracle coupling ({} pairs of glove and robot samples \
+             of the same fingertip matched by ground-truth force, not by motion) reaches EMD(g(H), R) = {:.3}, \
+             gap closed {:.1} % (ours: {:.1} %).\n",
+            o.n_pairs,
+            o.emd_after,
+            100.0 * o.emd_gap_closed,
+            100.0 * r.emd_gap_closed
+        );
+    }
+    if !r.euler_steps.is_empty() {
+        let _ = writeln!(s, "With fewer Euler steps (the real-time fast path), same subsamples:\n");
+        let _ = writeln!(s, "| Euler steps | EMD(g(H), R) | reduction | gap closed |");
+        let _ = writeln!(s, "|---:|---:|---:|---:|");
+        for row in &r.euler_steps {
+            let _ = writeln!(
+                s,
+                "| {} | {:.3} | {:.1} % | {:.1} % |",
+                row.steps,
+                row.emd_after,
+                100.0 * row.emd_reduction,
+                100.0 * row.emd_gap_closed
+            );
+        }
+        let _ = writeln!(s);
+    }
+    let (e2, p) = (&r.emd_2d, paper::EMD_2D);
+    let ex = &plots.embedded.embedding.explained;
+    let _ = writeln!(
+        s,
+        "On the 2-D embedding of the plots (PCA of the first subsample of H, R and g(H) together, {:.0} % + {:.0} % \
+         of its variance; coordinates scaled to the unit box; the paper embeds with UMAP):\n",
+        100.0 * ex[0],
+        100.0 * ex[1]
+    );
+    let _ = writeln!(s, "| | EMD(H, R) | EMD(g(H), R) | floor | reduction |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|");
+    let _ =
+        writeln!(s, "| ours | {:.4} | {:.4} | {:.4} | {:.1} % |", e2.before, e2.after, e2.floor, 100.0 * e2.reduction);
+    let _ = writeln!(s, "| paper (UMAP) | {:.3} | {:.3} | | {:.0} % |\n", p[0], p[1], 100.0 * p[2]);
+    if let Some(f) = &r.force_l1 {
+        let _ = writeln!(
+            s,
+            "Force probe across embodiments (MLP 2 x 64 ReLU on frozen robot latents of the robot's force-plate \
+             recording, {} training samples; R->R on {} held-out robot samples, H->R on all {} glove samples), \
+             L1 error in newtons, mean ± std over seeds:\n",
+            f.n_robot_train, f.n_robot_test, f.n_human
+        );
+        let _ = writeln!(s, "| | Fx | Fy | Fz |");
+        let _ = writeln!(s, "|---|---:|---:|---:|");
+        for (name, m) in [("R->R", &f.r2r), ("H->R raw", &f.h2r_raw), ("H->R aligned", &f.h2r_aligned)] {
+            let cell = |a: usize| format!("{:.3} ± {:.3}", m.mean[a], m.std[a]);
+            let _ = writeln!(s, "| {name} | {} | {} | {} |", cell(0), cell(1), cell(2));
+        }
+        if let Some(o) = r.oracle.as_ref().and_then(|o| o.force_l1.as_ref()) {
+            let m = &o.h2r_aligned;
+            let cell = |a: usize| format!("{:.3} ± {:.3}", m.mean[a], m.std[a]);
+            let _ = writeln!(s, "| H->R through the oracle flow | {} | {} | {} |", cell(0), cell(1), cell(2));
+        }
+        let pct = |v: [f64; 3]| v.map(|x| format!("{:.0} %", 100.0 * x));
+        let [a, b, c] = pct(f.h2r_reduction);
+        let _ = writeln!(s, "| H->R cut by alignment | {a} | {b} | {c} |");
+        let [a, b, c] = pct(paper::FORCE_REDUCTION);
+        let _ = writeln!(s, "| paper: cut by alignment | {a} | {b} | {c} |\n");
+    }
+    for png in pngs {
+        let _ = writeln!(s, "![{png}]({png})\n");
+    }
     let path = dir.join("alignment.md");
     std::fs::write(&path, s).map_err(|source| ReportError::Io { source, path: path.clone() })?;
     Ok(path)

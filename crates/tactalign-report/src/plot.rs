@@ -242,3 +242,92 @@ pub fn spans(t: &[f32], flags: &[bool]) -> Vec<(f32, f32)> {
     }
     out
 }
+
+/// How the points of a scatter layer are coloured.
+pub enum Colors {
+    /// One colour for every point, with a legend entry.
+    One(RGBColor, String),
+    /// A value in `[0, 1]` per point, through the viridis colour map.
+    Viridis(Vec<f32>),
+}
+
+/// Points drawn together.
+pub struct ScatterLayer {
+    /// `(x, y)` per point.
+    pub points: Vec<(f32, f32)>,
+    /// Their colours.
+    pub colors: Colors,
+}
+
+/// One scatter panel: layers drawn in order (later on top).
+pub struct ScatterPanel {
+    /// Panel title.
+    pub title: String,
+    /// The layers.
+    pub layers: Vec<ScatterLayer>,
+}
+
+/// Draws `panels` in a grid of `columns` into one PNG, each panel over the
+/// bounding box of its own points, or with `shared_axes` of all panels' points.
+pub fn scatter(path: &Path, panels: &[ScatterPanel], columns: usize, shared_axes: bool) -> Result<(), PlotError> {
+    init_fonts();
+    let e = err(path);
+    let columns = columns.clamp(1, panels.len().max(1));
+    let rows = panels.len().div_ceil(columns).max(1);
+    let root = BitMapBackend::new(path, (420 * columns as u32, 400 * rows as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let range = |a: f32, b: f32| {
+        if a.is_finite() && b > a {
+            let pad = 0.04 * (b - a);
+            (a - pad)..(b + pad)
+        } else {
+            -0.05..1.05
+        }
+    };
+    let bounds = |panels: &[ScatterPanel]| {
+        let all = panels.iter().flat_map(|p| p.layers.iter().flat_map(|l| l.points.iter().copied()));
+        let (mut lo, mut hi) = ((f32::INFINITY, f32::INFINITY), (f32::NEG_INFINITY, f32::NEG_INFINITY));
+        for (x, y) in all.filter(|(x, y)| x.is_finite() && y.is_finite()) {
+            (lo, hi) = ((lo.0.min(x), lo.1.min(y)), (hi.0.max(x), hi.1.max(y)));
+        }
+        (range(lo.0, hi.0), range(lo.1, hi.1))
+    };
+    let shared = bounds(panels);
+    for (panel, area) in panels.iter().zip(root.split_evenly((rows, columns))) {
+        let (xr, yr) = if shared_axes { shared.clone() } else { bounds(std::slice::from_ref(panel)) };
+        let mut chart = ChartBuilder::on(&area)
+            .caption(&panel.title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(25)
+            .y_label_area_size(35)
+            .build_cartesian_2d(xr, yr)
+            .map_err(|x| e(&x))?;
+        chart.configure_mesh().disable_mesh().draw().map_err(|x| e(&x))?;
+        let mut labelled = false;
+        for layer in &panel.layers {
+            match &layer.colors {
+                Colors::One(color, label) => {
+                    let color = *color;
+                    let dots = layer.points.iter().map(move |&p| Circle::new(p, 2, color.mix(0.5).filled()));
+                    chart
+                        .draw_series(dots)
+                        .map_err(|x| e(&x))?
+                        .label(label.as_str())
+                        .legend(move |(x, y)| Circle::new((x + 7, y), 4, color.filled()));
+                    labelled = true;
+                }
+                Colors::Viridis(values) => {
+                    let dots = layer.points.iter().zip(values).map(|(&p, &v)| {
+                        let c = ViridisRGB::get_color(v.clamp(0.0, 1.0));
+                        Circle::new(p, 2, c.mix(0.7).filled())
+                    });
+                    chart.draw_series(dots).map_err(|x| e(&x))?;
+                }
+            }
+        }
+        if labelled {
+            legend(&mut chart, path)?;
+        }
+    }
+    root.present().map_err(|x| e(&x))
+}

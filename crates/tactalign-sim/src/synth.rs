@@ -100,9 +100,9 @@ impl SynthConfig {
         };
         Self {
             tasks: vec![Task::Pivoting, Task::Insertion, Task::LidClosing],
-            // The paper aligns on pivoting and insertion; insertion joins the
-            // alignment set once the flow is re-measured on it.
-            alignment_tasks: vec![Task::Pivoting],
+            // The paper aligns on pivoting and insertion; lid closing stays unseen
+            // by the flow.
+            alignment_tasks: vec![Task::Pivoting, Task::Insertion],
             human_seen,
             human_per_other_object: other,
             robot_seen,

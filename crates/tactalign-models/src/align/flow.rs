@@ -146,12 +146,25 @@ pub fn interpolate(h: Tensor<2>, r: Tensor<2>, t: Tensor<2>) -> Tensor<2> {
 /// # Shapes
 /// - `x0`: `(N, d)`; `v` receives `(N, d)` and `(N, 1)`; output `(N, d)`
 pub fn euler(x0: Tensor<2>, steps: usize, v: impl Fn(Tensor<2>, Tensor<2>) -> Tensor<2>) -> Tensor<2> {
+    euler_observed(x0, steps, v, |_, _| {})
+}
+
+/// [`euler`], calling `observe(i, x_i)` with the state after each step `i`
+/// (`1..=steps`; the start `x_0` is the caller's).
+pub fn euler_observed(
+    x0: Tensor<2>,
+    steps: usize,
+    v: impl Fn(Tensor<2>, Tensor<2>) -> Tensor<2>,
+    mut observe: impl FnMut(usize, &Tensor<2>),
+) -> Tensor<2> {
     let [n, _] = x0.dims();
     let device = x0.device();
     let dt = 1.0 / steps.max(1) as f64;
     (0..steps.max(1)).fold(x0, |x, i| {
         let t = Tensor::<2>::full([n, 1], i as f64 * dt, &device);
-        x.clone() + v(x, t).mul_scalar(dt)
+        let next = x.clone() + v(x, t).mul_scalar(dt);
+        observe(i + 1, &next);
+        next
     })
 }
 
@@ -343,6 +356,26 @@ impl Flow {
             );
         }
         out
+    }
+
+    /// The path of glove latents `(N, d)` through the flow: the state after each
+    /// step count in `at` (0 is the input, `steps` the aligned latents), each
+    /// `(N, d)` in the latent space.
+    pub fn align_path(&self, values: &[f32], steps: usize, at: &[usize]) -> Vec<Vec<f32>> {
+        let d = self.spec.latent_dim;
+        let x = self.std.apply(values);
+        let x = Tensor::<2>::from_data(TensorData::new(x, [values.len() / d.max(1), d]), &self.device);
+        let mut states = vec![Vec::new(); at.len()];
+        let mut keep = |i: usize, x: &Tensor<2>| {
+            for (slot, _) in states.iter_mut().zip(at).filter(|(_, k)| **k == i) {
+                let mut v: Vec<f32> = x.clone().into_data().iter::<f32>().collect();
+                self.std.unapply_in_place(&mut v);
+                *slot = v;
+            }
+        };
+        keep(0, &x);
+        euler_observed(x, steps, |x, t| self.field.forward(x, t), &mut keep);
+        states
     }
 
     /// Aligned copy of `latents` with the flow's own number of Euler steps.

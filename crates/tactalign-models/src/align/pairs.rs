@@ -1,4 +1,5 @@
-//! The pairing stage: two alignment recordings in, pseudo-pairs out.
+//! The pairing stage: two alignment recordings in, pseudo-pairs out (or, for
+//! the ceiling, the oracle coupling by ground-truth force: [`oracle_recordings`]).
 //!
 //! The pairs file is safetensors with `int64 (P)` tensors `human_episode`,
 //! `human_frame`, `human_fingertip`, `robot_episode`, `robot_frame`,
@@ -10,7 +11,7 @@ use std::path::Path;
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use tactalign_data::lerobot::read_dataset;
-use tactalign_data::pairs::{Pair, PairConfig, Pairs, group_transitions, pseudo_pairs};
+use tactalign_data::pairs::{ForceSample, Pair, PairConfig, Pairs, force_pairs, group_transitions, pseudo_pairs};
 use tactalign_data::preprocess::{ProcessedEpisode, SignalConfig, WindowIndex, fit_task_norms, process_episode};
 use tactalign_data::recording::{Dataset, Embodiment};
 
@@ -45,6 +46,43 @@ pub fn pair_recordings(human: &Path, robot: &Path, cfg: &PairConfig) -> Result<P
     let h_groups = group_transitions(&h, &h_proc, &norms, cfg.lambda);
     let r_groups = group_transitions(&r, &r_proc, &norms, cfg.lambda);
     Ok(pseudo_pairs(&h_groups, &r_groups, cfg)?)
+}
+
+/// Every fingertip at every frame of `dataset` with a known ground-truth force.
+fn force_samples(dataset: &Dataset) -> Vec<ForceSample> {
+    let fingers = dataset.spec().sensor.fingers.len();
+    let mut out = Vec::new();
+    for (e, episode) in dataset.episodes().iter().enumerate() {
+        let force = &episode.columns().force;
+        for t in 0..episode.len() {
+            let Some(row) = force.row(t) else { continue };
+            for k in 0..fingers {
+                let f = &row[3 * k..3 * k + 3];
+                if f.iter().all(|v| v.is_finite()) {
+                    let at = WindowIndex { episode: e as u32, frame: t as u32, finger: k as u8 };
+                    out.push(ForceSample { at, force: [0, 1, 2].map(|a| f64::from(f[a])) });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The oracle coupling between the human and robot alignment recordings: each
+/// glove sample with the `cfg.n_nearest` robot samples of the same fingertip
+/// nearest in ground-truth force ([`force_pairs`]; `lambda` and `delta` are
+/// unused). Not the method: a ceiling for it, where ground truth exists.
+pub fn oracle_recordings(human: &Path, robot: &Path, cfg: &PairConfig, seed: u64) -> Result<Pairs> {
+    let (h, _) = read(human, Embodiment::Human)?;
+    let (r, _) = read(robot, Embodiment::Robot)?;
+    let (h, r) = (force_samples(&h), force_samples(&r));
+    for (samples, path) in [(&h, human), (&r, robot)] {
+        if samples.is_empty() {
+            let reason = "observation.force: no frame has a known force, so there is nothing to couple".into();
+            return Err(ModelError::Input { reason, path: path.into() });
+        }
+    }
+    Ok(force_pairs(&h, &r, cfg.n_nearest, seed)?)
 }
 
 const COLUMNS: [&str; 6] =

@@ -8,8 +8,14 @@
 //! `emd_reduction = 1 - after / before` and
 //! `emd_gap_closed = (before - after) / (before - floor)`. Pair coverage is the
 //! share of each side's latents that appear in at least one pseudo-pair.
+//!
+//! The same EMD on the 2-D embedding of the latent plots
+//! ([`crate::eval::embedding`], fitted on the first subsample of H, R and g(H)
+//! together), and, given force-labelled recordings of both embodiments, the force
+//! probe across embodiments ([`force_transfer`]).
 
 use std::collections::HashSet;
+use std::path::Path;
 
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -17,11 +23,18 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tactalign_data::pairs::Pairs;
 use tactalign_data::preprocess::WindowIndex;
+use tactalign_data::recording::Dataset;
 
+use crate::align::flow::Flow;
+use crate::encoder::Encoder;
 use crate::error::{ModelError, Result};
+use crate::eval::embedding::Embedding2d;
 use crate::eval::emd::emd;
+use crate::eval::encoder::{self, EncoderEvalConfig};
+use crate::eval::{MeanStd, mean_std_3};
 use crate::latents::Latents;
 use crate::norm::Standardizer;
+use crate::probe::{ProbeLoss, fit_probe, predict};
 
 /// Share of each side's latents used by at least one pair.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -30,6 +43,39 @@ pub struct PairCoverage {
     pub human: f64,
     /// Robot latents in a pair / all robot latents.
     pub robot: f64,
+}
+
+/// EMD on the 2-D embedding (unit-box coordinates), mean over the subsamples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Emd2d {
+    /// `EMD(H, R)`.
+    pub before: f64,
+    /// `EMD(g(H), R)`.
+    pub after: f64,
+    /// `EMD(R_a, R_b)`.
+    pub floor: f64,
+    /// `1 - after / before`.
+    pub reduction: f64,
+}
+
+/// The force probe across embodiments: L1 error per axis (Fx, Fy, Fz, newtons),
+/// mean and std over seeded probe runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ForceL1 {
+    /// Probe on held-out robot latents.
+    pub r2r: MeanStd<[f64; 3]>,
+    /// The same probe on raw glove latents, `D(h)`.
+    pub h2r_raw: MeanStd<[f64; 3]>,
+    /// The same probe on aligned glove latents, `D(g(h))`.
+    pub h2r_aligned: MeanStd<[f64; 3]>,
+    /// `1 - h2r_aligned / h2r_raw` per axis, on the means.
+    pub h2r_reduction: [f64; 3],
+    /// Robot samples training the probe.
+    pub n_robot_train: usize,
+    /// Held-out robot samples.
+    pub n_robot_test: usize,
+    /// Glove samples (none trains the probe).
+    pub n_human: usize,
 }
 
 /// The latent-space alignment figures.
@@ -53,51 +99,120 @@ pub struct AlignmentReport {
     pub n_pairs: usize,
     /// Which share of each side the pairs use.
     pub pair_coverage: PairCoverage,
+    /// The same EMD on the 2-D embedding.
+    pub emd_2d: Emd2d,
+    /// The force probe across embodiments, where force-labelled recordings were given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub force_l1: Option<ForceL1>,
+    /// The same figures for a flow trained on the oracle coupling, where given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub oracle: Option<Oracle>,
+    /// The latent-space EMD with fewer Euler steps, where measured.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub euler_steps: Vec<StepsRow>,
 }
 
-/// Alignment figures for human latents `human`, their aligned copy `aligned`
-/// (same rows) and robot latents `robot`.
+/// The ceiling: a flow trained on the oracle coupling (glove and robot samples
+/// paired by ground-truth force), on the same subsamples and force probes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Oracle {
+    /// Pairs the oracle flow was trained on.
+    pub n_pairs: usize,
+    /// `EMD(g_oracle(H), R)`.
+    pub emd_after: f64,
+    /// `(emd_before - emd_after) / (emd_before - emd_floor)`.
+    pub emd_gap_closed: f64,
+    /// The force probe on glove latents carried by the oracle flow.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub force_l1: Option<OracleForce>,
+}
+
+/// The force probe's error through the oracle flow.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OracleForce {
+    /// `D(g_oracle(h))`, newtons per axis.
+    pub h2r_aligned: MeanStd<[f64; 3]>,
+}
+
+/// The latent plots' points: the embedding and the first subsample in it,
+/// `(n, 2)` unit-box coordinates each.
+#[derive(Debug, Clone)]
+pub struct Embedded {
+    /// The robot latents' standardisation, applied before the projection.
+    pub standardizer: Standardizer,
+    /// The projection of standardised latents (fitted on `human`, `robot` and
+    /// `aligned` together).
+    pub embedding: Embedding2d,
+    /// Glove latents.
+    pub human: Vec<f32>,
+    /// Robot latents.
+    pub robot: Vec<f32>,
+    /// Aligned glove latents.
+    pub aligned: Vec<f32>,
+    /// Rows of the glove latents in the subsample (for the flow's path).
+    pub human_rows: Vec<usize>,
+}
+
+impl Embedded {
+    /// Unit-box coordinates `(N, 2)` of `(N, d)` latents.
+    pub fn project(&self, latents: &[f32]) -> Vec<f32> {
+        self.embedding.project(&self.standardizer.apply(latents))
+    }
+}
+
+/// Alignment figures for human latents `human` carried by `flow` (its own step
+/// count) and robot latents `robot`, with the latent plots' points. Only the
+/// subsampled glove latents are aligned. `force_l1` is left empty (see
+/// [`force_transfer`]).
 pub fn evaluate_alignment(
     human: &Latents,
-    aligned: &Latents,
     robot: &Latents,
     pairs: &Pairs,
+    flow: &Flow,
     samples: usize,
     seeds: usize,
-) -> Result<AlignmentReport> {
+) -> Result<(AlignmentReport, Embedded)> {
     let d = robot.dim;
-    if human.dim != d || aligned.dim != d || aligned.len() != human.len() {
-        return Err(ModelError::config("latents", format!("dims {} / {} / {d}", human.dim, aligned.dim), "must agree"));
+    if human.dim != d || flow.spec.latent_dim != d {
+        let dims = format!("glove {}, robot {d}, flow {}", human.dim, flow.spec.latent_dim);
+        return Err(ModelError::config("latent_dim", dims, "must agree"));
     }
     let n = samples.min(human.len()).min(robot.len() / 2);
     if n == 0 || seeds == 0 {
         return Err(ModelError::config("samples", n, "needs at least one sample per side and one seed"));
     }
     let std = Standardizer::fit(&robot.values, d, 1e-6);
-    let (h, g, r) = (std.apply(&human.values), std.apply(&aligned.values), std.apply(&robot.values));
+    let (h, r) = (std.apply(&human.values), std.apply(&robot.values));
     let pick = |values: &[f32], rows: &[usize]| -> Vec<f32> {
         rows.iter().flat_map(|&i| values[i * d..(i + 1) * d].iter().copied()).collect()
     };
-    let (mut before, mut after, mut floor) = (0.0, 0.0, 0.0);
+    let align = |rows: &[usize]| std.apply(&flow.align_values(&pick(&human.values, rows), flow.spec.flow.euler_steps));
+    let mut sums = [0.0; 6]; // before, after, floor; then on the 2-D embedding
+    let mut embedded: Option<Embedded> = None;
     for seed in 0..seeds {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed as u64);
-        let mut h_rows: Vec<usize> = (0..human.len()).collect();
-        h_rows.shuffle(&mut rng);
-        h_rows.truncate(n);
-        let mut r_rows: Vec<usize> = (0..robot.len()).collect();
-        r_rows.shuffle(&mut rng);
-        let (r_a, r_b) = (&r_rows[..n], &r_rows[n..2 * n]);
-        let r_set = pick(&r, r_a);
-        before += emd(&pick(&h, &h_rows), &r_set, d)?;
-        after += emd(&pick(&g, &h_rows), &r_set, d)?;
-        floor += emd(&pick(&r, r_b), &r_set, d)?;
+        let (h_rows, r_rows) = subsample(seed, human.len(), robot.len(), n);
+        let sets = [pick(&h, &h_rows), align(&h_rows), pick(&r, &r_rows[..n]), pick(&r, &r_rows[n..2 * n])];
+        let [hs, gs, ra, rb] = &sets;
+        let e = embedded.get_or_insert_with(|| {
+            let embedding = Embedding2d::fit(&[hs.as_slice(), ra, gs].concat(), d);
+            let (human, robot, aligned) = (embedding.project(hs), embedding.project(ra), embedding.project(gs));
+            Embedded { standardizer: std.clone(), embedding, human, robot, aligned, human_rows: h_rows.clone() }
+        });
+        let flat = [hs, gs, ra, rb].map(|set| e.embedding.project(set));
+        for (k, (sets, dim)) in
+            [(sets.each_ref().map(Vec::as_slice), d), (flat.each_ref().map(Vec::as_slice), 2)].into_iter().enumerate()
+        {
+            let [hs, gs, ra, rb] = sets;
+            sums[3 * k] += emd(hs, ra, dim)?;
+            sums[3 * k + 1] += emd(gs, ra, dim)?;
+            sums[3 * k + 2] += emd(rb, ra, dim)?;
+        }
     }
-    let k = seeds as f64;
-    let (before, after, floor) = (before / k, after / k, floor / k);
+    let [before, after, floor, before_2d, after_2d, floor_2d] = sums.map(|v| v / seeds as f64);
     let coverage = |latents: &Latents, used: HashSet<WindowIndex>| {
         latents.index.iter().filter(|w| used.contains(w)).count() as f64 / latents.len().max(1) as f64
     };
-    Ok(AlignmentReport {
+    let report = AlignmentReport {
         emd_before: before,
         emd_after: after,
         emd_floor: floor,
@@ -110,5 +225,187 @@ pub fn evaluate_alignment(
             human: coverage(human, pairs.pairs.iter().map(|p| p.human).collect()),
             robot: coverage(robot, pairs.pairs.iter().map(|p| p.robot).collect()),
         },
-    })
+        emd_2d: Emd2d { before: before_2d, after: after_2d, floor: floor_2d, reduction: 1.0 - after_2d / before_2d },
+        force_l1: None,
+        oracle: None,
+        euler_steps: Vec::new(),
+    };
+    let embedded = embedded.ok_or_else(|| ModelError::config("seeds", seeds, "must be at least 1"))?;
+    Ok((report, embedded))
+}
+
+/// Subsample `seed`: `n` glove rows, and `2 n` robot rows (the first `n` are
+/// `R_a`, the compared set, the rest `R_b`, the floor's second set).
+fn subsample(seed: usize, humans: usize, robots: usize, n: usize) -> (Vec<usize>, Vec<usize>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed as u64);
+    let mut h_rows: Vec<usize> = (0..humans).collect();
+    h_rows.shuffle(&mut rng);
+    h_rows.truncate(n);
+    let mut r_rows: Vec<usize> = (0..robots).collect();
+    r_rows.shuffle(&mut rng);
+    r_rows.truncate(2 * n);
+    (h_rows, r_rows)
+}
+
+/// The latent-space EMD after alignment with `steps` Euler steps (the real-time
+/// fast path trades steps for accuracy).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepsRow {
+    /// Euler steps.
+    pub steps: usize,
+    /// `EMD(g(H), R)`.
+    pub emd_after: f64,
+    /// `1 - emd_after / emd_before`.
+    pub emd_reduction: f64,
+    /// `(emd_before - emd_after) / (emd_before - emd_floor)`.
+    pub emd_gap_closed: f64,
+}
+
+/// [`AlignmentReport`]'s latent-space EMD with each step count of `steps`, on the
+/// same subsamples as `report` (which gives the before and floor figures, and the
+/// after figure at the flow's own step count).
+pub fn euler_steps_sweep(
+    flow: &Flow,
+    human: &Latents,
+    robot: &Latents,
+    report: &AlignmentReport,
+    steps: &[usize],
+) -> Result<Vec<StepsRow>> {
+    let (d, n) = (robot.dim, report.n_samples);
+    let std = Standardizer::fit(&robot.values, d, 1e-6);
+    let pick = |values: &[f32], rows: &[usize]| -> Vec<f32> {
+        rows.iter().flat_map(|&i| values[i * d..(i + 1) * d].iter().copied()).collect()
+    };
+    let mut after = vec![0.0; steps.len()];
+    for seed in 0..report.n_seeds {
+        let (h_rows, r_rows) = subsample(seed, human.len(), robot.len(), n);
+        let (hs, ra) = (pick(&human.values, &h_rows), std.apply(&pick(&robot.values, &r_rows[..n])));
+        for (sum, &k) in after.iter_mut().zip(steps).filter(|(_, k)| **k != flow.spec.flow.euler_steps) {
+            *sum += emd(&std.apply(&flow.align_values(&hs, k)), &ra, d)? / report.n_seeds as f64;
+        }
+    }
+    let (before, floor) = (report.emd_before, report.emd_floor);
+    Ok(steps
+        .iter()
+        .zip(after)
+        .map(|(&steps, a)| (steps, if steps == flow.spec.flow.euler_steps { report.emd_after } else { a }))
+        .map(|(steps, a)| StepsRow {
+            steps,
+            emd_after: a,
+            emd_reduction: 1.0 - a / before,
+            emd_gap_closed: (before - a) / (before - floor),
+        })
+        .collect())
+}
+
+/// A force-labelled recording with the encoder of its embodiment.
+pub struct ForceSet<'a> {
+    /// The embodiment's encoder.
+    pub encoder: &'a Encoder,
+    /// The recording (the benchmark's force-plate set).
+    pub dataset: &'a Dataset,
+    /// Where it was read from (for errors).
+    pub path: &'a Path,
+}
+
+/// The force-probe latents, for the force-coloured latent plot: `(N, d)` values
+/// with `(N,)` ground-truth force magnitudes, newtons.
+#[derive(Debug, Clone)]
+pub struct ForceLatents {
+    /// Robot latents of the robot recording.
+    pub robot: Vec<f32>,
+    /// `|F|` per robot row.
+    pub robot_force: Vec<f32>,
+    /// Glove latents of the glove recording.
+    pub human: Vec<f32>,
+    /// Their aligned copy.
+    pub aligned: Vec<f32>,
+    /// `|F|` per glove row.
+    pub human_force: Vec<f32>,
+}
+
+/// What [`force_transfer`] measured.
+#[derive(Debug, Clone)]
+pub struct ForceTransfer {
+    /// The report's `force_l1`.
+    pub l1: ForceL1,
+    /// H->R aligned through each of the further flows, in order.
+    pub also: Vec<MeanStd<[f64; 3]>>,
+    /// The latents the probes saw, for the plots.
+    pub latents: ForceLatents,
+}
+
+/// The force probe across embodiments (SPEC 1.7; paper App. "Force Decoder"): an
+/// MLP trained on frozen robot latents of the robot's force-labelled recording
+/// (all but the last `test_share` of each episode's frames) to regress the
+/// fingertip force, evaluated on the held-out robot latents (R->R), on raw glove
+/// latents of the glove's recording (H->R raw) and on those latents carried by the
+/// flow (H->R aligned). One run per seed; probes are trained under `work`
+/// (replaced if present).
+///
+/// `also` are further flows (the oracle's) measured with the same probes: their
+/// H->R aligned errors come back in order.
+pub fn force_transfer(
+    robot: &ForceSet<'_>,
+    human: &ForceSet<'_>,
+    flow: &Flow,
+    also: &[&Flow],
+    cfg: &EncoderEvalConfig,
+    work: &Path,
+) -> Result<ForceTransfer> {
+    let device = robot.encoder.device();
+    let r = encoder::samples(robot.encoder, robot.dataset, robot.path, cfg.test_share)?;
+    let h = encoder::samples(human.encoder, human.dataset, human.path, cfg.test_share)?;
+    let d = robot.encoder.latent_dim();
+    if human.encoder.latent_dim() != d || std::iter::once(&flow).chain(also).any(|f| f.spec.latent_dim != d) {
+        let dims = format!("robot {d}, glove {}, flow {}", human.encoder.latent_dim(), flow.spec.latent_dim);
+        return Err(ModelError::config("latent_dim", dims, "must agree"));
+    }
+    let r_latents = robot.encoder.encode_windows(&r.windows);
+    let h_latents = human.encoder.encode_windows(&h.windows);
+    let aligned = flow.align_values(&h_latents, flow.spec.flow.euler_steps);
+    let (x_train, x_test) = (encoder::rows(&r_latents, d, &r.test, false), encoder::rows(&r_latents, d, &r.test, true));
+    let (y_train, y_test) = (encoder::rows(&r.force, 3, &r.test, false), encoder::rows(&r.force, 3, &r.test, true));
+    let standardizer = Standardizer::fit(&x_train, d, 1e-6);
+    let mut inputs = vec![standardizer.apply(&x_test), standardizer.apply(&h_latents), standardizer.apply(&aligned)];
+    let mut targets = vec![&y_test, &h.force, &h.force];
+    for other in also {
+        inputs.push(standardizer.apply(&other.align_values(&h_latents, other.spec.flow.euler_steps)));
+        targets.push(&h.force);
+    }
+    if work.exists() {
+        std::fs::remove_dir_all(work).map_err(ModelError::io("removing", work))?;
+    }
+    let mut runs: Vec<Vec<[f64; 3]>> = vec![Vec::new(); inputs.len()];
+    for seed in 0..cfg.seeds {
+        let data = [standardizer.apply(&x_train), y_train.clone()];
+        let run = work.join(format!("force_seed{seed}"));
+        let probe = fit_probe(&cfg.probe, d, 3, ProbeLoss::L2, data, seed as u64, &run, device)?;
+        for ((x, target), out) in inputs.iter().zip(&targets).zip(&mut runs) {
+            out.push(encoder::l1_per_axis(&predict(&probe, x, d, device), target));
+        }
+    }
+    let mut scores = runs.iter().map(|r| mean_std_3(r));
+    let mut next = || scores.next().ok_or_else(|| ModelError::config("seeds", cfg.seeds, "must be at least 1"));
+    let (r2r, h2r_raw, h2r_aligned) = (next()?, next()?, next()?);
+    let others: Vec<MeanStd<[f64; 3]>> = scores.collect();
+    let h2r_reduction = [0, 1, 2].map(|a| 1.0 - h2r_aligned.mean[a] / h2r_raw.mean[a].max(1e-12));
+    let magnitude = |f: &[f32]| f.chunks_exact(3).map(|v| v.iter().map(|x| x * x).sum::<f32>().sqrt()).collect();
+    let report = ForceL1 {
+        r2r,
+        h2r_raw,
+        h2r_aligned,
+        h2r_reduction,
+        n_robot_train: y_train.len() / 3,
+        n_robot_test: y_test.len() / 3,
+        n_human: h.force.len() / 3,
+    };
+    let latents = ForceLatents {
+        robot: r_latents,
+        robot_force: magnitude(&r.force),
+        human: h_latents,
+        aligned,
+        human_force: magnitude(&h.force),
+    };
+    Ok(ForceTransfer { l1: report, also: others, latents })
 }

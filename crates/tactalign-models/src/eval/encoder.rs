@@ -14,7 +14,6 @@
 
 use std::path::{Path, PathBuf};
 
-use burn::module::Module;
 use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 use tactalign_data::preprocess::{WindowIndex, Windows, process_episode, push_window};
@@ -25,8 +24,7 @@ use crate::encoder::data::layout_of;
 use crate::error::{ModelError, Result};
 use crate::eval::{MeanStd, mean_std, mean_std_3};
 use crate::norm::Standardizer;
-use crate::probe::{Probe, ProbeConfig, ProbeData, ProbeLoss, predict};
-use crate::train::fit;
+use crate::probe::{ProbeConfig, ProbeLoss, fit_probe, predict};
 
 /// How the encoder is evaluated.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -84,14 +82,18 @@ pub struct EncoderReport {
 }
 
 /// Samples of a force-labelled recording: windows, forces and contact flags.
-struct Samples {
-    windows: Windows,
-    force: Vec<f32>,
-    contact: Vec<f32>,
-    test: Vec<bool>,
+pub(crate) struct Samples {
+    /// Every fingertip at every frame with a known force.
+    pub windows: Windows,
+    /// `(N, 3)` ground-truth force, newtons.
+    pub force: Vec<f32>,
+    /// `(N,)` post-processed contact flag, 0 or 1.
+    pub contact: Vec<f32>,
+    /// `(N,)` whether the sample is in the test split.
+    pub test: Vec<bool>,
 }
 
-fn samples(encoder: &Encoder, dataset: &Dataset, path: &Path, test_share: f64) -> Result<Samples> {
+pub(crate) fn samples(encoder: &Encoder, dataset: &Dataset, path: &Path, test_share: f64) -> Result<Samples> {
     let spec = dataset.spec();
     let layout = layout_of(spec);
     if layout != encoder.spec.layout || spec.embodiment != encoder.spec.embodiment {
@@ -137,8 +139,19 @@ fn samples(encoder: &Encoder, dataset: &Dataset, path: &Path, test_share: f64) -
 }
 
 /// Rows of `(N, width)` values where `keep[i]`.
-fn rows(values: &[f32], width: usize, keep: &[bool], want: bool) -> Vec<f32> {
+pub(crate) fn rows(values: &[f32], width: usize, keep: &[bool], want: bool) -> Vec<f32> {
     values.chunks_exact(width).zip(keep).filter(|(_, k)| **k == want).flat_map(|(r, _)| r.iter().copied()).collect()
+}
+
+/// Mean absolute error per axis between `(N, 3)` predictions and targets.
+pub(crate) fn l1_per_axis(pred: &[f32], target: &[f32]) -> [f64; 3] {
+    let mut l1 = [0.0; 3];
+    for (p, t) in pred.chunks_exact(3).zip(target.chunks_exact(3)) {
+        for a in 0..3 {
+            l1[a] += f64::from((p[a] - t[a]).abs());
+        }
+    }
+    l1.map(|v| v / (target.len() / 3).max(1) as f64)
 }
 
 /// Evaluates `encoder` on the force-labelled recording read from
@@ -179,7 +192,6 @@ pub fn evaluate_encoder(
     let force_test = rows(&s.force, 3, &s.test, true);
     let contact_train = rows(&s.contact, 1, &s.test, false);
     let contact_test = rows(&s.contact, 1, &s.test, true);
-    let train_device = device.clone().autodiff();
     if work.exists() {
         std::fs::remove_dir_all(work).map_err(ModelError::io("removing", work))?;
     }
@@ -191,24 +203,14 @@ pub fn evaluate_encoder(
         let mut force_runs = Vec::new();
         let mut contact_runs = Vec::new();
         for seed in 0..cfg.seeds {
-            let mut probe_cfg = cfg.probe.clone();
-            probe_cfg.train.seed = seed as u64;
             let train_probe = |targets: &[f32], outputs: usize, loss: ProbeLoss, tag: &str| -> Result<Vec<f32>> {
-                train_device.seed(seed as u64);
-                let data = ProbeData::new(dim, outputs, x_train.clone(), targets.to_vec())?;
-                let probe = Probe::new(&probe_cfg, dim, outputs, loss, &train_device);
                 let run = work.join(format!("{name}_{tag}_seed{seed}"));
-                let probe = fit(probe, &data, None, &Default::default(), &probe_cfg.train, &run, false)?;
-                Ok(predict(&probe.valid(), &x_test, dim, device))
+                let data = [x_train.clone(), targets.to_vec()];
+                let probe = fit_probe(&cfg.probe, dim, outputs, loss, data, seed as u64, &run, device)?;
+                Ok(predict(&probe, &x_test, dim, device))
             };
             let pred = train_probe(&force_train, 3, ProbeLoss::L2, "force")?;
-            let mut l1 = [0.0; 3];
-            for (p, t) in pred.chunks_exact(3).zip(force_test.chunks_exact(3)) {
-                for a in 0..3 {
-                    l1[a] += f64::from((p[a] - t[a]).abs());
-                }
-            }
-            force_runs.push(l1.map(|v| v / (force_test.len() / 3) as f64));
+            force_runs.push(l1_per_axis(&pred, &force_test));
             let logits = train_probe(&contact_train, 1, ProbeLoss::Logistic, "contact")?;
             let correct = logits.iter().zip(&contact_test).filter(|(z, y)| (**z > 0.0) == (**y > 0.5)).count();
             contact_runs.push(correct as f64 / contact_test.len() as f64);

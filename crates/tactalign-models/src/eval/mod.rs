@@ -2,6 +2,7 @@
 //! for the small probes they fit on frozen features.
 
 pub mod alignment;
+pub mod embedding;
 pub mod emd;
 pub mod encoder;
 pub mod policy;
