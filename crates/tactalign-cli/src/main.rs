@@ -3,6 +3,8 @@
 //! The binary is thin: each subcommand loads its inputs, calls one library stage
 //! and writes its outputs.
 
+mod pipeline;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -35,23 +37,34 @@ use tactalign_sim::tasks::Task;
 
 /// Force-labelled recordings of both embodiments with their encoders: a force
 /// probe trained on robot latents is applied to glove latents, raw and aligned.
+/// All four or none.
 #[derive(Debug, clap::Args)]
 struct ForceArgs {
     /// The robot's force-labelled recording (the benchmark's `force_robot`).
-    #[arg(long)]
-    robot_force: PathBuf,
+    #[arg(long, requires_all = ["human_force", "robot_encoder", "human_encoder"])]
+    robot_force: Option<PathBuf>,
     /// The glove's force-labelled recording (the benchmark's `force_human`).
-    #[arg(long)]
-    human_force: PathBuf,
+    #[arg(long, requires_all = ["robot_force", "robot_encoder", "human_encoder"])]
+    human_force: Option<PathBuf>,
     /// The robot encoder that made the robot latents.
-    #[arg(long)]
-    robot_encoder: PathBuf,
+    #[arg(long, requires_all = ["robot_force", "human_force", "human_encoder"])]
+    robot_encoder: Option<PathBuf>,
     /// The glove encoder that made the glove latents.
-    #[arg(long)]
-    human_encoder: PathBuf,
-    /// Probe schedule: `tiny`, `default` or `paper` (the paper's 100k steps at lr 1e-4).
-    #[arg(long, default_value = "default")]
-    probe_preset: Preset,
+    #[arg(long, requires_all = ["robot_force", "human_force", "robot_encoder"])]
+    human_encoder: Option<PathBuf>,
+}
+
+impl ForceArgs {
+    /// Robot recording, glove recording, robot encoder, glove encoder; `None`
+    /// unless all four were given (clap enforces all or none).
+    fn paths(&self) -> Option<[&Path; 4]> {
+        Some([
+            self.robot_force.as_deref()?,
+            self.human_force.as_deref()?,
+            self.robot_encoder.as_deref()?,
+            self.human_encoder.as_deref()?,
+        ])
+    }
 }
 
 /// TactAlign: tactile human-to-robot policy transfer.
@@ -64,6 +77,36 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The whole method, stage by stage: generate the benchmark (or read `--data`),
+    /// train and evaluate both encoders, encode, pair, train the flow and the oracle's,
+    /// evaluate the alignment (`OUT/report/alignment.{json,md}` and plots); with
+    /// `--policies` also the four policy variants per task and their rollouts. A
+    /// stage whose output exists is skipped (delete it to run it again); training
+    /// resumes from its last checkpoint.
+    Pipeline {
+        /// Size of everything: `tiny` (seconds), `default` (the demo), `paper`.
+        #[arg(long, default_value = "default")]
+        preset: Preset,
+        /// Run directory (datasets too, unless `--data`).
+        #[arg(long)]
+        out: PathBuf,
+        /// A directory with a benchmark-style `manifest.json` naming your own LeRobot
+        /// datasets (roles `play`, `alignment`, `force`, `cotrain`); default: generate
+        /// the benchmark into `--out`.
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Seed of the generated benchmark.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Train the oracle flow on pairs matched by ground-truth force (the ceiling;
+        /// needs force in the alignment recordings). Default: on for the generated
+        /// benchmark, off with `--data`.
+        #[arg(long)]
+        oracle: Option<bool>,
+        /// Also train the four policy variants per task and roll them out.
+        #[arg(long)]
+        policies: bool,
+    },
     /// Summarise a LeRobot v3.0 dataset: episodes, frames, features, tasks,
     /// objects, contact share per fingertip and tactile norm ranges.
     Info {
@@ -263,7 +306,11 @@ enum Command {
         seeds: usize,
         /// The force probe across embodiments (all four or none).
         #[command(flatten)]
-        force: Option<ForceArgs>,
+        force: ForceArgs,
+        /// Force-probe schedule: `tiny`, `default` or `paper` (the paper's 100k steps
+        /// at lr 1e-4).
+        #[arg(long, default_value = "default")]
+        probe_preset: Preset,
         /// A flow trained on the oracle coupling (`pairs --oracle`): its figures
         /// are reported beside ours as the ceiling.
         #[arg(long)]
@@ -566,7 +613,7 @@ fn eval_alignment_command(
     [human, robot, pairs_path]: [&Path; 3],
     report: &Path,
     (samples, seeds): (usize, usize),
-    force: Option<&ForceArgs>,
+    force: Option<([&Path; 4], Preset)>,
     backend: Backend,
 ) -> anyhow::Result<()> {
     let dev = device(backend)?;
@@ -591,19 +638,19 @@ fn eval_alignment_command(
         });
     }
     let force = match force {
-        Some(f) => {
+        Some(([robot_force, human_force, robot_encoder, human_encoder], probe_preset)) => {
             let load = |path: &Path| {
                 Encoder::load(path, &dev).with_context(|| format!("cannot load the encoder {}", path.display()))
             };
             let read =
                 |path: &Path| read_dataset(path).with_context(|| format!("cannot read dataset {}", path.display()));
-            let (robot_encoder, human_encoder) = (load(&f.robot_encoder)?, load(&f.human_encoder)?);
-            let (robot_data, human_data) = (read(&f.robot_force)?, read(&f.human_force)?);
+            let (robot_model, human_model) = (load(robot_encoder)?, load(human_encoder)?);
+            let (robot_data, human_data) = (read(robot_force)?, read(human_force)?);
             let sets = [
-                ForceSet { encoder: &robot_encoder, dataset: &robot_data, path: &f.robot_force },
-                ForceSet { encoder: &human_encoder, dataset: &human_data, path: &f.human_force },
+                ForceSet { encoder: &robot_model, dataset: &robot_data, path: robot_force },
+                ForceSet { encoder: &human_model, dataset: &human_data, path: human_force },
             ];
-            let cfg = EncoderEvalConfig { probe: ProbeConfig::preset(f.probe_preset), seeds, test_share: 0.2 };
+            let cfg = EncoderEvalConfig { probe: ProbeConfig::preset(probe_preset), seeds, test_share: 0.2 };
             let also: Vec<&Flow> = oracle.iter().collect();
             let measured = force_transfer(&sets[0], &sets[1], &model, &also, &cfg, &report.join("force_probes"))?;
             result.force_l1 = Some(measured.l1);
@@ -889,6 +936,10 @@ fn synth_command(w: &mut impl Write, preset: Preset, seed: u64, out: &Path, over
 
 fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
     match cli.command {
+        Command::Pipeline { preset, out, data, seed, oracle, policies } => {
+            let oracle = oracle.unwrap_or(data.is_none());
+            pipeline::pipeline_command(w, &pipeline::PipelineArgs { preset, out, data, seed, oracle, policies })
+        }
         Command::Info { dir, json } => print_summary(w, &dir, json),
         Command::Synth { preset, seed, out, overwrite } => synth_command(w, preset, seed, &out, overwrite),
         Command::Sample { embodiment, episodes, frames, seed, out, overwrite } => {
@@ -921,12 +972,14 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             samples,
             seeds,
             force,
+            probe_preset,
             oracle_flow,
             device,
         } => {
             let inputs = [human_latents.as_path(), &robot_latents, &pairs];
             let flows = (flow.as_path(), oracle_flow.as_deref());
-            eval_alignment_command(w, flows, inputs, &report, (samples, seeds), force.as_ref(), device)
+            let force = force.paths().map(|f| (f, probe_preset));
+            eval_alignment_command(w, flows, inputs, &report, (samples, seeds), force, device)
         }
         Command::TrainPolicy { data, task, variant, robot_latents, human_latents, fingers, run } => {
             let fingers = if fingers.is_empty() { Finger::ALL.to_vec() } else { fingers };

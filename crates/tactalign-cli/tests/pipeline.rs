@@ -305,3 +305,27 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     let md = std::fs::read_to_string(cwd.join("report/policy.md")).unwrap();
     assert!(md.contains("| pivoting / human_only |") && md.contains("TactAlign"), "{md}");
 }
+
+#[test]
+fn the_pipeline_command_runs_every_alignment_stage_and_skips_finished_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let cwd = dir.path();
+    let printed = ok(&["pipeline", "--preset", "tiny", "--out", "run"], cwd);
+    assert!(printed.contains("[benchmark] tactalign synth --preset tiny"), "{printed}");
+    assert!(printed.contains("tactalign pairs") && printed.contains("--oracle"), "{printed}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cwd.join("run/report/alignment.json")).unwrap()).unwrap();
+    assert!(report["force_l1"]["h2r_aligned"]["mean"].is_array(), "{report}");
+    assert!(report["oracle"]["emd_gap_closed"].is_number(), "{report}");
+    for file in ["encoder_human.json", "encoder_robot.json", "latents_2d.png", "flow_over_t.png"] {
+        assert!(cwd.join("run/report").join(file).is_file(), "{file}");
+    }
+    // Your own data: a benchmark-style directory, outputs elsewhere, no oracle by default.
+    let own = ok(&["pipeline", "--preset", "tiny", "--data", "run", "--out", "own"], cwd);
+    assert!(!own.contains("--oracle") && !own.contains("[benchmark]"), "{own}");
+    assert!(cwd.join("own/report/alignment.json").is_file(), "{own}");
+    // A second run skips what exists and resumes the finished training runs.
+    let again = ok(&["pipeline", "--preset", "tiny", "--data", "run", "--out", "own"], cwd);
+    assert!(again.contains("skip (exists:") && again.contains("--resume"), "{again}");
+    assert!(!again.contains("tactalign encode"), "{again}");
+}
