@@ -8,7 +8,8 @@ inference mode:
   d_model 64, 4 heads, cross-attention pooling to 128), run ACT (d_model 64,
   2 encoder layers, 1 decoder layer, 32 queries) at z = 0;
 - human path: 4 glove windows (3 x 1 x 3, 9 tokens) through the glove encoder,
-  the flow (MLP 129 -> 3 x 1024 -> 128, SiLU) with 100 Euler steps, then ACT.
+  the flow (MLP 129 -> 3 x 1024 -> 128, SiLU) with 100 Euler steps (and with the
+  4-step fast path), then ACT.
 
 Weights are random: latency depends on the shapes only.
 
@@ -126,17 +127,20 @@ def main() -> None:
             if i >= 50:
                 robot_ms.append(1e3 * (time.perf_counter() - start))
         glove_windows = torch.arange(FINGERS * 9, dtype=torch.float32).reshape(FINGERS, 9) * 40.0 + 500.0
-        for i in range(510):
-            start = time.perf_counter()
-            aligned = flow(glove(glove_windows))
-            _ = act(proprio, aligned[None]).numpy()
-            if i >= 10:
-                human_ms.append(1e3 * (time.perf_counter() - start))
+        human_ms = {100: [], 4: []}
+        for steps, ms in human_ms.items():
+            for i in range(510):
+                start = time.perf_counter()
+                aligned = flow(glove(glove_windows), steps)
+                _ = act(proprio, aligned[None]).numpy()
+                if i >= 10:
+                    ms.append(1e3 * (time.perf_counter() - start))
     print(f"torch {torch.__version__}, 1 thread, eager, inference_mode")
     p50, p99 = percentiles(robot_ms)
     print(f"robot path (skin frame -> 4 windows -> encoder -> ACT): p50 {p50:.2f} ms, p99 {p99:.2f} ms ({len(robot_ms)} steps)")
-    p50, p99 = percentiles(human_ms)
-    print(f"human path (4 glove windows -> encoder -> flow, 100 Euler steps -> ACT): p50 {p50:.2f} ms, p99 {p99:.2f} ms ({len(human_ms)} steps)")
+    for steps, ms in human_ms.items():
+        p50, p99 = percentiles(ms)
+        print(f"human path (4 glove windows -> encoder -> flow, {steps} Euler steps -> ACT): p50 {p50:.2f} ms, p99 {p99:.2f} ms ({len(ms)} steps)")
 
 
 if __name__ == "__main__":

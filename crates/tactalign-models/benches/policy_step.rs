@@ -4,7 +4,7 @@
 //!   windows (10 x 30 x 3), run the ACT policy -> next action ([`PolicyRunner`],
 //!   measured on the steps that run the networks, i.e. with an empty chunk queue);
 //! - human path: 4 glove windows (3 x 1 x 3) -> glove encoder -> flow with 100
-//!   Euler steps -> policy.
+//!   Euler steps (and with the 4-step fast path) -> policy.
 //!
 //! Weights are freshly initialised: latency depends on the shapes only. Goal:
 //! under 5 ms at p99. Run with `cargo bench -p tactalign-models --bench policy_step`.
@@ -103,29 +103,32 @@ fn main() {
         }
     }
 
-    // Human path: glove windows -> encoder -> flow -> policy.
-    let mut windows = Windows::new(3, 3);
-    windows.values = (0..4 * 9).map(|i| 500.0 + 40.0 * i as f32).collect();
-    let proprio = vec![0.05; 15];
-    let mut human_ms = Vec::with_capacity(ITERS / 4);
-    for i in 0..ITERS / 4 + 10 {
-        let start = Instant::now();
-        let latents = glove_encoder.encode_windows(&windows);
-        let aligned = flow.align_values(&latents, steps);
-        let chunk = policy.act(&proprio, Some(&aligned));
-        if i >= 10 {
-            human_ms.push(start.elapsed().as_secs_f64() * 1e3);
-        }
-        std::hint::black_box(chunk);
-    }
-
     let (p50, p99) = percentiles(robot_ms);
     println!(
         "policy_step robot (skin frame -> 4 windows -> encoder -> ACT): p50 {p50:.2} ms, p99 {p99:.2} ms ({ITERS} steps)"
     );
-    let (p50, p99) = percentiles(human_ms);
-    println!(
-        "policy_step human (4 glove windows -> encoder -> flow, {steps} Euler steps -> ACT): p50 {p50:.2} ms, p99 {p99:.2} ms ({} steps)",
-        ITERS / 4
-    );
+
+    // Human path: glove windows -> encoder -> flow -> policy, with the flow's own
+    // step count and with the 4-step fast path.
+    let mut windows = Windows::new(3, 3);
+    windows.values = (0..4 * 9).map(|i| 500.0 + 40.0 * i as f32).collect();
+    let proprio = vec![0.05; 15];
+    for steps in [steps, 4] {
+        let mut human_ms = Vec::with_capacity(ITERS / 4);
+        for i in 0..ITERS / 4 + 10 {
+            let start = Instant::now();
+            let latents = glove_encoder.encode_windows(&windows);
+            let aligned = flow.align_values(&latents, steps);
+            let chunk = policy.act(&proprio, Some(&aligned));
+            if i >= 10 {
+                human_ms.push(start.elapsed().as_secs_f64() * 1e3);
+            }
+            std::hint::black_box(chunk);
+        }
+        let (p50, p99) = percentiles(human_ms);
+        println!(
+            "policy_step human (4 glove windows -> encoder -> flow, {steps} Euler steps -> ACT): p50 {p50:.2} ms, p99 {p99:.2} ms ({} steps)",
+            ITERS / 4
+        );
+    }
 }
