@@ -183,9 +183,7 @@ pub fn evaluate_alignment(
     }
     let std = Standardizer::fit(&robot.values, d, 1e-6);
     let (h, r) = (std.apply(&human.values), std.apply(&robot.values));
-    let pick = |values: &[f32], rows: &[usize]| -> Vec<f32> {
-        rows.iter().flat_map(|&i| values[i * d..(i + 1) * d].iter().copied()).collect()
-    };
+    let pick = |values: &[f32], rows: &[usize]| pick_rows(values, d, rows);
     let align = |rows: &[usize]| std.apply(&flow.align_values(&pick(&human.values, rows), flow.spec.flow.euler_steps));
     let mut sums = [0.0; 6]; // before, after, floor; then on the 2-D embedding
     let mut embedded: Option<Embedded> = None;
@@ -234,6 +232,11 @@ pub fn evaluate_alignment(
     Ok((report, embedded))
 }
 
+/// The `rows` of `(N, d)` row-major `values`, in order.
+fn pick_rows(values: &[f32], d: usize, rows: &[usize]) -> Vec<f32> {
+    rows.iter().flat_map(|&i| values[i * d..(i + 1) * d].iter().copied()).collect()
+}
+
 /// Subsample `seed`: `n` glove rows, and `2 n` robot rows (the first `n` are
 /// `R_a`, the compared set, the rest `R_b`, the floor's second set).
 fn subsample(seed: usize, humans: usize, robots: usize, n: usize) -> (Vec<usize>, Vec<usize>) {
@@ -273,9 +276,7 @@ pub fn euler_steps_sweep(
 ) -> Result<Vec<StepsRow>> {
     let (d, n) = (robot.dim, report.n_samples);
     let std = Standardizer::fit(&robot.values, d, 1e-6);
-    let pick = |values: &[f32], rows: &[usize]| -> Vec<f32> {
-        rows.iter().flat_map(|&i| values[i * d..(i + 1) * d].iter().copied()).collect()
-    };
+    let pick = |values: &[f32], rows: &[usize]| pick_rows(values, d, rows);
     let mut after = vec![0.0; steps.len()];
     for seed in 0..report.n_seeds {
         let (h_rows, r_rows) = subsample(seed, human.len(), robot.len(), n);
