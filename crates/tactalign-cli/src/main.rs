@@ -4,6 +4,7 @@
 //! and writes its outputs.
 
 mod pipeline;
+mod sensitivity;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -106,6 +107,11 @@ enum Command {
         /// Also train the four policy variants per task and roll them out.
         #[arg(long)]
         policies: bool,
+        /// Independent stages run side by side at most, each as its own process
+        /// printing into `OUT/logs/` (1: one after another). Default: 2 on two or
+        /// more cores.
+        #[arg(long)]
+        jobs: Option<usize>,
     },
     /// Summarise a LeRobot v3.0 dataset: episodes, frames, features, tasks,
     /// objects, contact share per fingertip and tactile norm ranges.
@@ -315,6 +321,52 @@ enum Command {
         /// are reported beside ours as the ceiling.
         #[arg(long)]
         oracle_flow: Option<PathBuf>,
+        /// `cpu` or `cuda`.
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
+    /// The paper's sensitivity tables: for each `--lambda` (at delta 2.0) and each
+    /// `--delta` (at lambda 1.0), pseudo-pairs, a flow trained on them and its
+    /// latent-space EMD reduction. Pairs files and flow runs go under `--out`
+    /// (finished ones are reused, training resumes); the tables go to
+    /// `REPORT/sensitivity.{json,md}`.
+    Sensitivity {
+        /// The human alignment recording.
+        #[arg(long)]
+        human: PathBuf,
+        /// The robot alignment recording.
+        #[arg(long)]
+        robot: PathBuf,
+        /// Latents of the human alignment recording (`tactalign encode`).
+        #[arg(long)]
+        human_latents: PathBuf,
+        /// Latents of the robot alignment recording.
+        #[arg(long)]
+        robot_latents: PathBuf,
+        /// Values of lambda, comma-separated (the paper's by default).
+        #[arg(long, value_delimiter = ',', default_values_t = [0.8, 0.9, 1.0, 1.1, 1.2])]
+        lambda: Vec<f64>,
+        /// Values of delta, comma-separated (the paper's by default).
+        #[arg(long, value_delimiter = ',', default_values_t = [1.5, 2.0, 2.5, 3.0, 3.5])]
+        delta: Vec<f64>,
+        /// Directory for the pairs files and flow runs.
+        #[arg(long)]
+        out: PathBuf,
+        /// Report directory.
+        #[arg(long)]
+        report: PathBuf,
+        /// Flow size and schedule: `tiny`, `default` or `paper`.
+        #[arg(long, default_value = "default")]
+        preset: Preset,
+        /// Override the preset's optimizer steps for every flow.
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Points per side in each EMD subsample.
+        #[arg(long, default_value_t = 1000)]
+        samples: usize,
+        /// Seeded subsamples averaged.
+        #[arg(long, default_value_t = 5)]
+        seeds: usize,
         /// `cpu` or `cuda`.
         #[arg(long, default_value = "cpu")]
         device: Backend,
@@ -936,9 +988,11 @@ fn synth_command(w: &mut impl Write, preset: Preset, seed: u64, out: &Path, over
 
 fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
     match cli.command {
-        Command::Pipeline { preset, out, data, seed, oracle, policies } => {
+        Command::Pipeline { preset, out, data, seed, oracle, policies, jobs } => {
             let oracle = oracle.unwrap_or(data.is_none());
-            pipeline::pipeline_command(w, &pipeline::PipelineArgs { preset, out, data, seed, oracle, policies })
+            let cores = std::thread::available_parallelism().map_or(1, usize::from);
+            let jobs = jobs.unwrap_or(cores.min(2));
+            pipeline::pipeline_command(w, &pipeline::PipelineArgs { preset, out, data, seed, oracle, policies, jobs })
         }
         Command::Info { dir, json } => print_summary(w, &dir, json),
         Command::Synth { preset, seed, out, overwrite } => synth_command(w, preset, seed, &out, overwrite),
@@ -981,6 +1035,35 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             let force = force.paths().map(|f| (f, probe_preset));
             eval_alignment_command(w, flows, inputs, &report, (samples, seeds), force, device)
         }
+        Command::Sensitivity {
+            human,
+            robot,
+            human_latents,
+            robot_latents,
+            lambda,
+            delta,
+            out,
+            report,
+            preset,
+            steps,
+            samples,
+            seeds,
+            device,
+        } => sensitivity::sensitivity_command(
+            w,
+            &sensitivity::SensitivityArgs {
+                recordings: [human, robot],
+                latents: [human_latents, robot_latents],
+                lambda,
+                delta,
+                out,
+                report,
+                preset,
+                steps,
+                eval: (samples, seeds),
+                device,
+            },
+        ),
         Command::TrainPolicy { data, task, variant, robot_latents, human_latents, fingers, run } => {
             let fingers = if fingers.is_empty() { Finger::ALL.to_vec() } else { fingers };
             train_policy_command(w, &data, (task, variant, &fingers), [robot_latents, human_latents], &run)

@@ -7,13 +7,20 @@
 //! latents, aligned glove latents, the four policy variants, then the rollouts
 //! and the policy report.
 //!
+//! Stages come in groups of independent ones (the same command for the two
+//! embodiments, for our pairs and the oracle's, for the policy variants); with
+//! `--jobs 2` (the default on two or more cores) a group's stages run side by side
+//! as `tactalign` processes, each printing into `RUN/logs/`, shown once it ends.
+//!
 //! A stage whose output exists is skipped (delete the output to run it again); a
 //! training stage whose run has checkpoints resumes from the last one (a finished
 //! run returns at once). Every stage writes its outputs atomically or as
-//! checkpoints, so a crash loses only the stage that was running.
+//! checkpoints, so a crash loses only the stages that were running.
 
+use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::process::{Command, ExitStatus};
 use std::time::Instant;
 
 use anyhow::Context;
@@ -38,6 +45,8 @@ pub struct PipelineArgs {
     pub oracle: bool,
     /// Also the policies and their rollouts.
     pub policies: bool,
+    /// Stages run side by side at most (1: one after another, in this process).
+    pub jobs: usize,
 }
 
 /// One stage: the `tactalign` arguments and the output that marks it done.
@@ -51,6 +60,9 @@ struct Stage {
 fn stage(output: PathBuf, args: &[&str]) -> Stage {
     Stage { args: args.iter().map(|a| a.to_string()).collect(), output, training: false }
 }
+
+/// Independent stages, which may run side by side.
+type Group = Vec<Stage>;
 
 fn training(run: &Path, args: &[&str]) -> Stage {
     Stage { training: true, ..stage(run.join("checkpoints/last"), args) }
@@ -69,22 +81,22 @@ fn find(manifest: &Manifest, dir: &Path, role: &str, embodiment: Embodiment, tas
         .map(|d| dir.join(&d.path))
 }
 
-/// The stages after the benchmark exists (they read its manifest).
-fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Result<Vec<Stage>> {
+/// The stages after the benchmark exists (they read its manifest), in groups.
+fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Result<Vec<Group>> {
     let (out, preset) = (args.out.as_path(), format!("{:?}", args.preset).to_lowercase());
     let (lat, report) = (out.join("latents"), out.join("report"));
     let p = preset.as_str();
-    let mut list = Vec::new();
-    let mut force = Vec::new();
+    let (mut train, mut evaluate, mut encode) = (Group::new(), Group::new(), Group::new());
+    let (mut force, mut recordings) = (Vec::new(), Vec::new());
     for e in [Embodiment::Human, Embodiment::Robot] {
         let name = e.to_string();
         let encoder = out.join(format!("encoder_{name}"));
-        list.push(training(
+        train.push(training(
             &encoder,
             &["train-encoder", "--embodiment", &name, "--data", s(data), "--preset", p, "--out", s(&encoder)],
         ));
         if let Some(f) = find(manifest, data, "force", e, None) {
-            list.push(stage(
+            evaluate.push(stage(
                 report.join(format!("encoder_{name}.json")),
                 &["eval-encoder", "--encoder", s(&encoder), "--dataset", s(&f), "--preset", p, "--report", s(&report)],
             ));
@@ -94,41 +106,28 @@ fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Resu
         let alignment = find(manifest, data, "alignment", e, None)
             .with_context(|| format!("{} lists no alignment recording of the {name}", data.join(MANIFEST).display()))?;
         let latents = lat.join(format!("alignment_{name}.safetensors"));
-        list.push(stage(
+        encode.push(stage(
             latents.clone(),
             &["encode", "--encoder", s(&encoder), "--dataset", s(&alignment), "--out", s(&latents)],
         ));
+        recordings.push(alignment);
     }
-    let recording = |e| find(manifest, data, "alignment", e, None).unwrap_or_default();
-    let (human, robot) = (recording(Embodiment::Human), recording(Embodiment::Robot));
+    let [human, robot] = [&recordings[0], &recordings[1]];
     let (h_lat, r_lat) = (lat.join("alignment_human.safetensors"), lat.join("alignment_robot.safetensors"));
-    let mut flows = Vec::new();
+    let (mut pair, mut flow_training, mut flows) = (Group::new(), Group::new(), Vec::new());
     for (tag, oracle) in [("", false), ("_oracle", true)] {
         if oracle && !args.oracle {
             continue;
         }
         let (pairs, flow) = (out.join(format!("pairs{tag}.safetensors")), out.join(format!("flow{tag}")));
-        let mut pair_args = vec!["pairs", "--human", s(&human), "--robot", s(&robot), "--out", s(&pairs)];
+        let mut pair_args = vec!["pairs", "--human", s(human), "--robot", s(robot), "--out", s(&pairs)];
         if oracle {
             pair_args.push("--oracle");
         }
-        list.push(stage(pairs.clone(), &pair_args));
-        list.push(training(
-            &flow,
-            &[
-                "train-flow",
-                "--human-latents",
-                s(&h_lat),
-                "--robot-latents",
-                s(&r_lat),
-                "--pairs",
-                s(&pairs),
-                "--preset",
-                p,
-                "--out",
-                s(&flow),
-            ],
-        ));
+        pair.push(stage(pairs.clone(), &pair_args));
+        let mut a = vec!["train-flow", "--human-latents", s(&h_lat), "--robot-latents", s(&r_lat)];
+        a.extend(["--pairs", s(&pairs), "--preset", p, "--out", s(&flow)]);
+        flow_training.push(training(&flow, &a));
         flows.push(flow);
     }
     let pairs = out.join("pairs.safetensors");
@@ -145,16 +144,18 @@ fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Resu
     if let Some(oracle) = flows.get(1) {
         eval.extend(["--oracle-flow", s(oracle)]);
     }
-    list.push(stage(report.join("alignment.json"), &eval));
+    let mut list =
+        vec![train, evaluate, encode, pair, flow_training, vec![stage(report.join("alignment.json"), &eval)]];
     if args.policies {
-        list.extend(policy_stages(args, data, manifest, &flows[0])?);
+        list.extend(policy_stages(args, data, manifest, &flows[0]));
     }
+    list.retain(|group| !group.is_empty());
     Ok(list)
 }
 
 /// Per task with co-training recordings of both embodiments: latents, aligned
 /// glove latents, the four variants; then one evaluation of them all.
-fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &Path) -> anyhow::Result<Vec<Stage>> {
+fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &Path) -> Vec<Group> {
     let (out, preset) = (args.out.as_path(), format!("{:?}", args.preset).to_lowercase());
     let (lat, p) = (out.join("latents"), preset.as_str());
     let mut tasks: Vec<&str> = Vec::new();
@@ -170,53 +171,106 @@ fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &P
         let (Some(human), Some(robot)) = (recording(Embodiment::Human), recording(Embodiment::Robot)) else { continue };
         let latents = |tag: &str| lat.join(format!("cotrain_{task}_{tag}.safetensors"));
         let (h, r, g) = (latents("human"), latents("robot"), latents("human_aligned"));
+        let mut encode = Group::new();
         for (e, dataset, file) in [("human", &human, &h), ("robot", &robot, &r)] {
             let encoder = out.join(format!("encoder_{e}"));
-            list.push(stage(
+            encode.push(stage(
                 file.clone(),
                 &["encode", "--encoder", s(&encoder), "--dataset", s(dataset), "--out", s(file)],
             ));
         }
-        list.push(stage(g.clone(), &["align", "--flow", s(flow), "--latents", s(&h), "--out", s(&g)]));
+        list.push(encode);
+        list.push(vec![stage(g.clone(), &["align", "--flow", s(flow), "--latents", s(&h), "--out", s(&g)])]);
         let variants: [(&str, Vec<&str>); 4] = [
             ("robot_only", vec!["--robot-latents", s(&r)]),
             ("no_tactile", vec![]),
             ("no_alignment", vec!["--robot-latents", s(&r), "--human-latents", s(&h)]),
             ("full", vec!["--robot-latents", s(&r), "--human-latents", s(&g)]),
         ];
+        let mut policies = Group::new();
         for (variant, inputs) in variants {
             let run = out.join(format!("policy_{task}_{variant}"));
             let mut a = vec!["train-policy", "--data", s(data), "--task", task, "--variant", variant];
             a.extend(inputs);
             a.extend(["--preset", p, "--out", s(&run)]);
-            list.push(training(&run, &a));
+            policies.push(training(&run, &a));
             evaluated.extend(["--policy".into(), s(&run).to_string()]);
         }
+        list.push(policies);
     }
     evaluated.extend(["--report".into(), s(&out.join("report")).to_string(), "--expert".into()]);
     let refs: Vec<&str> = evaluated.iter().map(String::as_str).collect();
-    list.push(stage(out.join("report/policy.json"), &refs));
-    Ok(list)
+    list.push(vec![stage(out.join("report/policy.json"), &refs)]);
+    list
 }
 
-/// Runs `st` unless it is done; its time in seconds (0 when skipped).
-fn run_stage(w: &mut impl Write, label: &str, st: &Stage) -> anyhow::Result<f64> {
-    let mut args = st.args.clone();
-    let resume = st.training && st.output.exists();
+/// The arguments `st` runs with (`--resume` when its run has checkpoints), or
+/// `None` (printed) when its output exists.
+fn pending(w: &mut impl Write, label: &str, st: &Stage) -> anyhow::Result<Option<Vec<String>>> {
     if st.output.exists() && !st.training {
         writeln!(w, "[{label}] skip (exists: {}; delete it to run again)", st.output.display())?;
-        return Ok(0.0);
+        return Ok(None);
     }
-    if resume {
+    let mut args = st.args.clone();
+    if st.training && st.output.exists() {
         args.push("--resume".into());
     }
+    Ok(Some(args))
+}
+
+/// Runs `tactalign args` in this process; its time in seconds.
+fn run_here(w: &mut impl Write, label: &str, args: &[String]) -> anyhow::Result<f64> {
     writeln!(w, "[{label}] tactalign {}", args.join(" "))?;
     w.flush()?;
     let started = Instant::now();
-    let cli = Cli::try_parse_from(std::iter::once("tactalign".to_string()).chain(args))
+    let cli = Cli::try_parse_from(std::iter::once("tactalign".to_string()).chain(args.iter().cloned()))
         .context("internal: a pipeline stage does not parse")?;
     run(cli, w).with_context(|| format!("stage {label} failed; fix it and rerun: finished stages are kept"))?;
     Ok(started.elapsed().as_secs_f64())
+}
+
+/// One stage to run: its label, log name and arguments.
+struct Job {
+    label: String,
+    log: PathBuf,
+    args: Vec<String>,
+}
+
+/// Runs every job at once, each as its own `tactalign` process printing into
+/// its log; shows each log once all have ended; their times in seconds.
+fn run_side_by_side(w: &mut impl Write, jobs: &[Job]) -> anyhow::Result<Vec<f64>> {
+    let exe = std::env::current_exe().context("cannot find the tactalign executable to run stages side by side")?;
+    for job in jobs {
+        writeln!(w, "[{}] tactalign {} (side by side: {})", job.label, job.args.join(" "), job.log.display())?;
+    }
+    w.flush()?;
+    let ended: Vec<std::io::Result<(ExitStatus, f64)>> = std::thread::scope(|scope| {
+        let running: Vec<_> = jobs
+            .iter()
+            .map(|job| {
+                scope.spawn(|| {
+                    let log = File::create(&job.log)?;
+                    let started = Instant::now();
+                    let status = Command::new(&exe).args(&job.args).stdout(log.try_clone()?).stderr(log).status()?;
+                    Ok((status, started.elapsed().as_secs_f64()))
+                })
+            })
+            .collect();
+        running.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(std::io::Error::other("panicked")))).collect()
+    });
+    let mut times = Vec::new();
+    let mut failed = Vec::new();
+    for (job, result) in jobs.iter().zip(ended) {
+        let output = std::fs::read_to_string(&job.log).unwrap_or_default();
+        writeln!(w, "[{}] output:\n{}", job.label, output.trim_end())?;
+        match result {
+            Ok((status, secs)) if status.success() => times.push(secs),
+            Ok((status, _)) => failed.push(format!("stage {} ({status}; output in {})", job.label, job.log.display())),
+            Err(e) => failed.push(format!("stage {} (cannot run it: {e})", job.label)),
+        }
+    }
+    anyhow::ensure!(failed.is_empty(), "{} failed; fix it and rerun: finished stages are kept", failed.join(", "));
+    Ok(times)
 }
 
 /// Runs every stage that is not done yet; prints each stage's time.
@@ -224,28 +278,51 @@ pub fn pipeline_command(w: &mut impl Write, args: &PipelineArgs) -> anyhow::Resu
     for path in std::iter::once(&args.out).chain(&args.data) {
         anyhow::ensure!(path.to_str().is_some(), "{}: the pipeline needs UTF-8 paths", path.display());
     }
+    anyhow::ensure!(args.jobs >= 1, "--jobs must be at least 1");
     let started = Instant::now();
     let data = args.data.clone().unwrap_or_else(|| args.out.clone());
     let mut times: Vec<(String, f64)> = Vec::new();
+    let mut add = |command: &str, secs: f64| match times.iter_mut().find(|(name, _)| name == command) {
+        Some((_, total)) => *total += secs,
+        None => times.push((command.to_string(), secs)),
+    };
     if args.data.is_none() {
         let preset = format!("{:?}", args.preset).to_lowercase();
         let seed = args.seed.to_string();
         let synth =
             stage(args.out.join(MANIFEST), &["synth", "--preset", &preset, "--seed", &seed, "--out", s(&args.out)]);
-        times.push(("synth".into(), run_stage(w, "benchmark", &synth)?));
+        if let Some(a) = pending(w, "benchmark", &synth)? {
+            add("synth", run_here(w, "benchmark", &a)?);
+        }
     }
     let manifest = read_manifest(&data)?;
-    let list = stages(args, &data, &manifest)?;
-    for (i, st) in list.iter().enumerate() {
-        let secs = run_stage(w, &format!("{}/{}", i + 1, list.len()), st)?;
-        match times.iter_mut().find(|(name, _)| *name == st.args[0]) {
-            Some((_, total)) => *total += secs,
-            None => times.push((st.args[0].clone(), secs)),
+    let groups = stages(args, &data, &manifest)?;
+    let total: usize = groups.iter().map(Vec::len).sum();
+    let logs = args.out.join("logs");
+    let mut number = 0;
+    for group in &groups {
+        let mut jobs = Vec::new();
+        for st in group {
+            number += 1;
+            let label = format!("{number}/{total}");
+            if let Some(a) = pending(w, &label, st)? {
+                jobs.push(Job { label, log: logs.join(format!("{number:02}_{}.log", st.args[0])), args: a });
+            }
+        }
+        for chunk in jobs.chunks(args.jobs) {
+            if let [job] = chunk {
+                add(&job.args[0], run_here(w, &job.label, &job.args)?);
+                continue;
+            }
+            std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+            for (job, secs) in chunk.iter().zip(run_side_by_side(w, chunk)?) {
+                add(&job.args[0], secs);
+            }
         }
     }
     writeln!(
         w,
-        "\npipeline done in {:.1} min; time per command (all its stages):",
+        "\npipeline done in {:.1} min; time per command (all its stages, side-by-side ones overlapping):",
         started.elapsed().as_secs_f64() / 60.0
     )?;
     for (name, secs) in &times {

@@ -188,6 +188,57 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     for png in ["latents_2d.png", "flow_over_t.png"] {
         assert!(std::fs::metadata(cwd.join("report").join(png)).unwrap().len() > 1000, "{png}");
     }
+    // The sensitivity tables: one row per distinct (lambda, delta), reused on a rerun.
+    let args = [
+        "sensitivity",
+        "--human",
+        "bench/alignment_human",
+        "--robot",
+        "bench/alignment_robot",
+        "--human-latents",
+        "lat_human.safetensors",
+        "--robot-latents",
+        "lat_robot.safetensors",
+        "--lambda",
+        "0.9,1.0",
+        "--delta",
+        "2.0,2.5",
+        "--out",
+        "sensitivity",
+        "--report",
+        "report",
+        "--preset",
+        "tiny",
+        "--steps",
+        "20",
+        "--samples",
+        "60",
+        "--seeds",
+        "1",
+    ];
+    let printed = ok(&args, cwd);
+    assert!(printed.contains("[3/3] lambda 1, delta 2.5"), "{printed}");
+    let sensitivity: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cwd.join("report/sensitivity.json")).unwrap()).unwrap();
+    let rows = sensitivity["rows"].as_array().unwrap();
+    let configs: Vec<(f64, f64)> =
+        rows.iter().map(|r| (r["lambda"].as_f64().unwrap(), r["delta"].as_f64().unwrap())).collect();
+    assert_eq!(configs, [(0.9, 2.0), (1.0, 2.0), (1.0, 2.5)], "{sensitivity}");
+    assert!(rows.iter().all(|r| r["emd_reduction"].as_f64().unwrap().is_finite()), "{sensitivity}");
+    assert_eq!(sensitivity["flow_steps"], 20, "{sensitivity}");
+    // A wider delta keeps at least the pairs of a narrower one.
+    assert!(rows[2]["n_pairs"].as_u64() >= rows[1]["n_pairs"].as_u64(), "{sensitivity}");
+    let md = std::fs::read_to_string(cwd.join("report/sensitivity.md")).unwrap();
+    assert!(
+        md.contains("| lambda | 0.9 | 1 |") && md.contains("| paper: EMD reduction (UMAP) | 82.5 % | 83.2 % |"),
+        "{md}"
+    );
+    // A rerun reuses the pairs files and the finished flows: the same tables.
+    let again = ok(&args, cwd);
+    let rerun: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cwd.join("report/sensitivity.json")).unwrap()).unwrap();
+    assert_eq!(rerun, sensitivity, "{again}");
+
     // Without all four force arguments, clap refuses with the missing ones named.
     let out = tactalign(
         &[

@@ -19,17 +19,21 @@
 //! pose is known everywhere take part. A pair joins the latents of
 //! `(episode, frame i, fingertip k)` on each side.
 //!
-//! Search: a k-d tree (kiddo) over the 9-D position part `x = (p, o)` of every
-//! robot transition finds candidates by Euclidean distance, and candidates are
-//! re-ranked exactly by `S`. Because `S >= |p^h - p^r| + |o^h - o^r| >=
-//! |x^h - x^r|` (the remaining terms are non-negative, and a sum of the norms of
-//! two blocks is at least the norm of their concatenation), once the `k`-th
-//! Euclidean neighbour is farther than the current `N`-th best `S` (or than
-//! `delta`), no robot transition outside the `k` retrieved can beat them: the
-//! search doubles `k` until that holds, so it never misses a true neighbour.
+//! Search: a k-d tree (kiddo) over all 18 features `f = (p, o, lambda dp, lambda
+//! do)` of every robot transition finds candidates by Euclidean distance, and
+//! candidates are re-ranked exactly by `S`. Because `S >= |f^h - f^r|` (a sum of
+//! the norms of four blocks is at least the norm of their concatenation), a robot
+//! transition with `S <= b` lies within Euclidean distance `b` of the query. So
+//! the search takes the `N` Euclidean-nearest transitions, whose `N`-th best `S`
+//! (or `delta`, if smaller) is such a bound `b`, and re-ranks every transition
+//! within distance `b`: none outside can beat them, so it never misses a true
+//! neighbour. (Over the 9-D pose alone the bound is much looser: where a fingertip
+//! is held still, thousands of transitions share its pose and differ only in
+//! motion.)
 
 use std::collections::BTreeMap;
 use std::num::NonZero;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use serde::{Deserialize, Serialize};
@@ -198,33 +202,69 @@ pub struct Pairs {
     pub counts: PairCounts,
 }
 
+/// The 18 features a transition is searched by: `(p, o, lambda dp, lambda do)`.
+fn features(t: &Transition) -> [f64; 18] {
+    let mut f = [0.0; 18];
+    f[..9].copy_from_slice(&t.pose);
+    f[9..].copy_from_slice(&t.motion);
+    f
+}
+
 /// The `n` robot transitions nearest to `query` under `S` with `S < delta`,
 /// nearest first (see the module docs for why the search is exact).
 fn nearest(
-    tree: &ImmutableKdTree<f64, 9>,
+    tree: &ImmutableKdTree<f64, 18>,
     robot: &[Transition],
     query: &Transition,
     n: usize,
     delta: f64,
 ) -> Vec<(f64, usize)> {
-    let mut k = (4 * n).min(robot.len());
-    loop {
-        let Some(k_nz) = NonZero::new(k) else { return Vec::new() };
-        let found = tree.query(&query.pose).nearest_n::<SquaredEuclidean<f64>>(k_nz).execute();
-        let mut best: Vec<(f64, usize)> = found
-            .iter()
-            .map(|r| (similarity(query, &robot[r.item as usize]), r.item as usize))
-            .filter(|(s, _)| *s < delta)
-            .collect();
+    let Some(k) = NonZero::new(n.min(robot.len())) else { return Vec::new() };
+    let f = features(query);
+    let ranked = |items: &mut dyn Iterator<Item = usize>| {
+        let mut best: Vec<(f64, usize)> =
+            items.map(|j| (similarity(query, &robot[j]), j)).filter(|(s, _)| *s < delta).collect();
         best.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         best.truncate(n);
-        let farthest = found.last().map_or(0.0, |r| r.distance.sqrt());
-        let bound = if best.len() == n { best[n - 1].0.min(delta) } else { delta };
-        if k == robot.len() || farthest >= bound {
-            return best;
+        best
+    };
+    let seed =
+        ranked(&mut tree.query(&f).nearest_n::<SquaredEuclidean<f64>>(k).execute().iter().map(|r| r.item as usize));
+    let bound = if seed.len() == n { seed[n - 1].0 } else { delta };
+    // A hair wider than `bound` so that rounding cannot drop a tie at `S = bound`.
+    let radius = bound * bound * (1.0 + 1e-9) + 1e-12;
+    let within = tree.query(&f).within::<SquaredEuclidean<f64>>(radius).unsorted().execute();
+    ranked(&mut within.iter().map(|r| r.item as usize))
+}
+
+/// `f` of every item, in order, on every core: threads take blocks of items in
+/// turn, so that blocks of held-still (slow) queries spread over them.
+fn in_parallel<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Result<Vec<R>> {
+    const BLOCK: usize = 256;
+    let threads = std::thread::available_parallelism().map_or(1, usize::from);
+    let next = AtomicUsize::new(0);
+    let work = || {
+        let mut done = Vec::new();
+        loop {
+            let block = next.fetch_add(1, Ordering::Relaxed);
+            let start = block * BLOCK;
+            if start >= items.len() {
+                return done;
+            }
+            let part = &items[start..(start + BLOCK).min(items.len())];
+            done.push((block, part.iter().map(&f).collect::<Vec<R>>()));
         }
-        k = (2 * k).min(robot.len());
-    }
+    };
+    let mut blocks: Vec<(usize, Vec<R>)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads).map(|_| scope.spawn(work)).collect();
+        handles.into_iter().map(|h| h.join()).collect::<std::result::Result<Vec<_>, _>>()
+    })
+    .map_err(|_| DataError::Shape { field: "pairs".into(), reason: "a search thread panicked".into() })?
+    .into_iter()
+    .flatten()
+    .collect();
+    blocks.sort_by_key(|(block, _)| *block);
+    Ok(blocks.into_iter().flat_map(|(_, r)| r).collect())
 }
 
 /// Pseudo-pairs between the human and robot transition groups.
@@ -236,13 +276,14 @@ pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<
     for (key, queries) in human {
         let Some(targets) = robot.get(key).filter(|t| !t.is_empty()) else { continue };
         out.counts.human_with_group += queries.len();
-        let points: Vec<[f64; 9]> = targets.iter().map(|t| t.pose).collect();
-        let tree = ImmutableKdTree::<f64, 9>::new_from_slice(&points).map_err(|e| DataError::Shape {
+        let points: Vec<[f64; 18]> = targets.iter().map(features).collect();
+        let tree = ImmutableKdTree::<f64, 18>::new_from_slice(&points).map_err(|e| DataError::Shape {
             field: "pairs".into(),
             reason: format!("cannot build the k-d tree: {e:?}"),
         })?;
-        for q in queries {
-            for (s, j) in nearest(&tree, targets, q, cfg.n_nearest, cfg.delta) {
+        let found = in_parallel(queries, |q| nearest(&tree, targets, q, cfg.n_nearest, cfg.delta))?;
+        for (q, best) in queries.iter().zip(found) {
+            for (s, j) in best {
                 out.counts.within_delta += 1;
                 if targets[j].contact == q.contact {
                     out.pairs.push(Pair { human: q.at, robot: targets[j].at, similarity: s });
@@ -331,7 +372,7 @@ mod tests {
     fn random(rng: &mut ChaCha8Rng, i: usize, spread: f64) -> Transition {
         let mut pose = [0.0; 9];
         let mut motion = [0.0; 9];
-        pose.iter_mut().for_each(|v| *v = rng.random_range(-spread..spread));
+        pose.iter_mut().for_each(|v| *v = spread * rng.random_range(-1.0..1.0));
         motion.iter_mut().for_each(|v| *v = rng.random_range(-1.0..1.0));
         Transition {
             at: WindowIndex { episode: 0, frame: i as u32, finger: 0 },
@@ -344,7 +385,9 @@ mod tests {
     #[test]
     fn search_matches_brute_force() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        for spread in [0.3, 1.0, 3.0] {
+        // Spread 0: every transition at one pose (a fingertip held still), so only
+        // the motion terms rank them.
+        for spread in [0.0, 0.3, 1.0, 3.0] {
             let robot: Vec<Transition> = (0..400).map(|i| random(&mut rng, i, spread)).collect();
             let human: Vec<Transition> = (0..100).map(|i| random(&mut rng, i, spread)).collect();
             let key = ("t".to_string(), "o".to_string(), 0, 0, 0);

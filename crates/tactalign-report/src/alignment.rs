@@ -8,7 +8,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use tactalign_models::eval::alignment::{AlignmentReport, Embedded, ForceLatents};
+use tactalign_models::eval::alignment::{AlignmentReport, Embedded, ForceLatents, Sensitivity, SensitivityRow};
 
 use crate::ReportError;
 use crate::plot::{Colors, HUMAN, ROBOT, ScatterLayer, ScatterPanel, THIRD, scatter};
@@ -20,6 +20,10 @@ mod paper {
     pub const EMD_2D: [f64; 3] = [0.091, 0.020, 0.78];
     /// Reduction of the H->R force error by alignment (Fx, Fy, Fz).
     pub const FORCE_REDUCTION: [f64; 3] = [0.98, 0.99, 0.93];
+    /// EMD reduction for lambda in {0.8, 0.9, 1.0, 1.1, 1.2} (App. "Balancing Term").
+    pub const LAMBDA: [(f64, f64); 5] = [(0.8, 0.805), (0.9, 0.825), (1.0, 0.832), (1.1, 0.806), (1.2, 0.792)];
+    /// EMD reduction for delta in {1.5, .. 3.5} (App. "Pseudo-Pair Construction").
+    pub const DELTA: [(f64, f64); 5] = [(1.5, 0.827), (2.0, 0.832), (2.5, 0.839), (3.0, 0.807), (3.5, 0.839)];
 }
 
 /// What the plots draw besides the report's numbers.
@@ -105,10 +109,6 @@ pub fn alignment_report(
     plots: &AlignmentPlots<'_>,
 ) -> Result<PathBuf, ReportError> {
     std::fs::create_dir_all(dir).map_err(|source| ReportError::Io { source, path: dir.into() })?;
-    let path = dir.join("alignment.json");
-    let json =
-        serde_json::to_string_pretty(report).map_err(|source| ReportError::Json { source, path: path.clone() })?;
-    std::fs::write(&path, json + "\n").map_err(|source| ReportError::Io { source, path })?;
     let pngs = draw(dir, plots)?;
     let r = report;
     let mut s = String::new();
@@ -210,5 +210,60 @@ pub fn alignment_report(
     }
     let path = dir.join("alignment.md");
     std::fs::write(&path, s).map_err(|source| ReportError::Io { source, path: path.clone() })?;
+    write_json(&dir.join("alignment.json"), report)?;
+    Ok(path)
+}
+
+/// Writes `value` as pretty JSON to `path`: last, so that a report whose JSON
+/// exists (what the pipeline checks) is complete.
+fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), ReportError> {
+    let json = serde_json::to_string_pretty(value).map_err(|source| ReportError::Json { source, path: path.into() })?;
+    std::fs::write(path, json + "\n").map_err(|source| ReportError::Io { source, path: path.into() })
+}
+
+/// Writes `sensitivity.json` and `sensitivity.md` into `dir`; returns the
+/// Markdown path.
+pub fn sensitivity_report(dir: &Path, report: &Sensitivity) -> Result<PathBuf, ReportError> {
+    std::fs::create_dir_all(dir).map_err(|source| ReportError::Io { source, path: dir.into() })?;
+    let r = report;
+    let mut s = String::new();
+    let _ = writeln!(s, "# Sensitivity of the alignment to lambda and delta\n");
+    let _ = writeln!(
+        s,
+        "Each config: pseudo-pairs, a flow trained {} steps, and the latent-space EMD (robot-standardised, {} \
+         points per side, mean of {} seeded subsamples; EMD(H, R) {:.3}, floor {:.3}). One parameter moves, the \
+         other stays at lambda = {}, delta = {}. The paper's row is its UMAP-plot EMD reduction.\n",
+        r.flow_steps, r.n_samples, r.n_seeds, r.emd_before, r.emd_floor, r.base.0, r.base.1
+    );
+    // (parameter, its values, the paper's reductions, whether it is lambda)
+    let tables = [
+        ("lambda", r.lambda.as_slice(), paper::LAMBDA.as_slice(), true),
+        ("delta", r.delta.as_slice(), paper::DELTA.as_slice(), false),
+    ];
+    for (name, values, paper, is_lambda) in tables {
+        if values.is_empty() {
+            continue;
+        }
+        let rows: Vec<Option<&SensitivityRow>> =
+            values.iter().map(|&v| if is_lambda { r.row(v, r.base.1) } else { r.row(r.base.0, v) }).collect();
+        let cells = |f: &dyn Fn(&SensitivityRow) -> String| {
+            rows.iter().map(|x| x.map_or("".into(), f)).collect::<Vec<_>>().join(" | ")
+        };
+        let _ = writeln!(s, "| {name} | {} |", values.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(" | "));
+        let _ = writeln!(s, "|---|{}", "---:|".repeat(values.len()));
+        let _ = writeln!(s, "| pseudo-pairs | {} |", cells(&|x| x.n_pairs.to_string()));
+        let _ = writeln!(s, "| EMD(g(H), R) | {} |", cells(&|x| format!("{:.3}", x.emd_after)));
+        let _ = writeln!(s, "| EMD reduction | {} |", cells(&|x| format!("{:.1} %", 100.0 * x.emd_reduction)));
+        let _ = writeln!(s, "| gap closed | {} |", cells(&|x| format!("{:.1} %", 100.0 * x.emd_gap_closed)));
+        let _ = writeln!(s, "| 2-D EMD reduction | {} |", cells(&|x| format!("{:.1} %", 100.0 * x.emd_2d_reduction)));
+        let paper_cells: Vec<String> = values
+            .iter()
+            .map(|v| paper.iter().find(|(p, _)| p == v).map_or("".into(), |(_, red)| format!("{:.1} %", 100.0 * red)))
+            .collect();
+        let _ = writeln!(s, "| paper: EMD reduction (UMAP) | {} |\n", paper_cells.join(" | "));
+    }
+    let path = dir.join("sensitivity.md");
+    std::fs::write(&path, s).map_err(|source| ReportError::Io { source, path: path.clone() })?;
+    write_json(&dir.join("sensitivity.json"), report)?;
     Ok(path)
 }

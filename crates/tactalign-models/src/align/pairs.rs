@@ -6,19 +6,21 @@
 //! `robot_fingertip` and `float64 (P)` `similarity`; its metadata holds the
 //! config and the filter counts as JSON (`config`, `counts`).
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use tactalign_data::lerobot::read_dataset;
 use tactalign_data::pairs::{ForceSample, Pair, PairConfig, Pairs, force_pairs, group_transitions, pseudo_pairs};
-use tactalign_data::preprocess::{ProcessedEpisode, SignalConfig, WindowIndex, fit_task_norms, process_episode};
+use tactalign_data::preprocess::{
+    PoseNorm, ProcessedEpisode, SignalConfig, WindowIndex, fit_task_norms, process_episode,
+};
 use tactalign_data::recording::{Dataset, Embodiment};
 
 use crate::error::{ModelError, Result};
 use crate::fs::write_atomic;
 
-fn read(path: &Path, want: Embodiment) -> Result<(Dataset, Vec<ProcessedEpisode>)> {
+fn read(path: &Path, want: Embodiment) -> Result<Dataset> {
     let dataset = read_dataset(path)?;
     if dataset.spec().embodiment != want {
         return Err(ModelError::Input {
@@ -26,26 +28,54 @@ fn read(path: &Path, want: Embodiment) -> Result<(Dataset, Vec<ProcessedEpisode>
             path: path.into(),
         });
     }
+    Ok(dataset)
+}
+
+/// `dataset` with its post-processed episodes.
+fn processed(dataset: Dataset) -> (Dataset, Vec<ProcessedEpisode>) {
     let signal = SignalConfig::default();
-    let processed = dataset.episodes().iter().map(|e| process_episode(dataset.spec(), e, &signal)).collect();
-    Ok((dataset, processed))
+    let episodes = dataset.episodes().iter().map(|e| process_episode(dataset.spec(), e, &signal)).collect();
+    (dataset, episodes)
+}
+
+/// Both alignment recordings read and post-processed, with the per-task pose
+/// norms fitted on the robot side (SPEC 1.4): what every pairing config shares.
+pub struct AlignmentRecordings {
+    human: (Dataset, Vec<ProcessedEpisode>),
+    robot: (Dataset, Vec<ProcessedEpisode>),
+    norms: BTreeMap<String, PoseNorm>,
+}
+
+impl AlignmentRecordings {
+    /// Reads the human and robot alignment recordings at `human` and `robot`.
+    pub fn read(human: &Path, robot: &Path) -> Result<Self> {
+        let human = processed(read(human, Embodiment::Human)?);
+        let robot = processed(read(robot, Embodiment::Robot)?);
+        let norms = fit_task_norms(
+            robot
+                .0
+                .episodes()
+                .iter()
+                .zip(&robot.1)
+                .filter(|(e, _)| e.object_pose_known())
+                .map(|(e, p)| (e.meta().task.as_str(), p)),
+        )?;
+        Ok(Self { human, robot, norms })
+    }
+
+    /// The pseudo-pairs under `cfg`.
+    pub fn pairs(&self, cfg: &PairConfig) -> Result<Pairs> {
+        let groups = |(dataset, processed): &(Dataset, Vec<ProcessedEpisode>)| {
+            group_transitions(dataset, processed, &self.norms, cfg.lambda)
+        };
+        Ok(pseudo_pairs(&groups(&self.human), &groups(&self.robot), cfg)?)
+    }
 }
 
 /// Pseudo-pairs between the human and robot alignment recordings at `human` and
 /// `robot` (SPEC 1.4): pose norms per task from the robot side, then the search.
 pub fn pair_recordings(human: &Path, robot: &Path, cfg: &PairConfig) -> Result<Pairs> {
-    let (h, h_proc) = read(human, Embodiment::Human)?;
-    let (r, r_proc) = read(robot, Embodiment::Robot)?;
-    let norms = fit_task_norms(
-        r.episodes()
-            .iter()
-            .zip(&r_proc)
-            .filter(|(e, _)| e.object_pose_known())
-            .map(|(e, p)| (e.meta().task.as_str(), p)),
-    )?;
-    let h_groups = group_transitions(&h, &h_proc, &norms, cfg.lambda);
-    let r_groups = group_transitions(&r, &r_proc, &norms, cfg.lambda);
-    Ok(pseudo_pairs(&h_groups, &r_groups, cfg)?)
+    AlignmentRecordings::read(human, robot)?.pairs(cfg)
 }
 
 /// Every fingertip at every frame of `dataset` with a known ground-truth force.
@@ -73,9 +103,8 @@ fn force_samples(dataset: &Dataset) -> Vec<ForceSample> {
 /// nearest in ground-truth force ([`force_pairs`]; `lambda` and `delta` are
 /// unused). Not the method: a ceiling for it, where ground truth exists.
 pub fn oracle_recordings(human: &Path, robot: &Path, cfg: &PairConfig, seed: u64) -> Result<Pairs> {
-    let (h, _) = read(human, Embodiment::Human)?;
-    let (r, _) = read(robot, Embodiment::Robot)?;
-    let (h, r) = (force_samples(&h), force_samples(&r));
+    let h = force_samples(&read(human, Embodiment::Human)?);
+    let r = force_samples(&read(robot, Embodiment::Robot)?);
     for (samples, path) in [(&h, human), (&r, robot)] {
         if samples.is_empty() {
             let reason = "observation.force: no frame has a known force, so there is nothing to couple".into();

@@ -410,3 +410,70 @@ pub fn force_transfer(
     };
     Ok(ForceTransfer { l1: report, also: others, latents })
 }
+
+/// One pairing config of the sensitivity tables (paper App., "Balancing Term"
+/// and "Further Clarification of Pseudo-Pair Construction"): the pairs it gives
+/// and the alignment of a flow trained on them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SensitivityRow {
+    /// `lambda`, the weight of the motion terms of `S`.
+    pub lambda: f64,
+    /// `delta`, the largest similarity kept.
+    pub delta: f64,
+    /// Pseudo-pairs after filtering.
+    pub n_pairs: usize,
+    /// `EMD(g(H), R)` in latent space.
+    pub emd_after: f64,
+    /// `1 - emd_after / emd_before` in latent space.
+    pub emd_reduction: f64,
+    /// `(emd_before - emd_after) / (emd_before - emd_floor)`.
+    pub emd_gap_closed: f64,
+    /// The reduction on the 2-D embedding (fitted per config).
+    pub emd_2d_reduction: f64,
+}
+
+impl SensitivityRow {
+    /// The row of the pairing config `(lambda, delta)` from its flow's report.
+    pub fn new(lambda: f64, delta: f64, report: &AlignmentReport) -> Self {
+        Self {
+            lambda,
+            delta,
+            n_pairs: report.n_pairs,
+            emd_after: report.emd_after,
+            emd_reduction: report.emd_reduction,
+            emd_gap_closed: report.emd_gap_closed,
+            emd_2d_reduction: report.emd_2d.reduction,
+        }
+    }
+}
+
+/// `report/sensitivity.json`: the EMD reduction as `lambda` and `delta` move
+/// one at a time around the paper's values, every flow trained alike.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sensitivity {
+    /// Optimizer steps of every flow.
+    pub flow_steps: usize,
+    /// Points per side in each EMD subsample.
+    pub n_samples: usize,
+    /// Seeded subsamples averaged.
+    pub n_seeds: usize,
+    /// `EMD(H, R)` (the same for every config).
+    pub emd_before: f64,
+    /// `EMD(R_a, R_b)`.
+    pub emd_floor: f64,
+    /// The `lambda` values swept (at the base `delta`).
+    pub lambda: Vec<f64>,
+    /// The `delta` values swept (at the base `lambda`).
+    pub delta: Vec<f64>,
+    /// The base config the other parameter is held at.
+    pub base: (f64, f64),
+    /// One row per distinct config.
+    pub rows: Vec<SensitivityRow>,
+}
+
+impl Sensitivity {
+    /// The row of `(lambda, delta)`, if measured.
+    pub fn row(&self, lambda: f64, delta: f64) -> Option<&SensitivityRow> {
+        self.rows.iter().find(|r| r.lambda == lambda && r.delta == delta)
+    }
+}
