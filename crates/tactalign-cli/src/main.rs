@@ -107,11 +107,11 @@ enum Command {
         /// Also train the four policy variants per task and roll them out.
         #[arg(long)]
         policies: bool,
-        /// Independent stages run side by side at most, each as its own process
-        /// printing into `OUT/logs/` (1: one after another). Default: 2 on two or
-        /// more cores.
-        #[arg(long)]
-        jobs: Option<usize>,
+        /// At most this many independent stages run side by side, each as its own
+        /// process printing into `OUT/logs/` (1: one after another, in this
+        /// process). Default: 2 on two or more cores.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        jobs: Option<u64>,
     },
     /// Summarise a LeRobot v3.0 dataset: episodes, frames, features, tasks,
     /// objects, contact share per fingertip and tactile norm ranges.
@@ -991,7 +991,7 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
         Command::Pipeline { preset, out, data, seed, oracle, policies, jobs } => {
             let oracle = oracle.unwrap_or(data.is_none());
             let cores = std::thread::available_parallelism().map_or(1, usize::from);
-            let jobs = jobs.unwrap_or(cores.min(2));
+            let jobs = jobs.map_or(cores.min(2), |j| usize::try_from(j).unwrap_or(usize::MAX));
             pipeline::pipeline_command(w, &pipeline::PipelineArgs { preset, out, data, seed, oracle, policies, jobs })
         }
         Command::Info { dir, json } => print_summary(w, &dir, json),

@@ -10,7 +10,8 @@
 //! Stages come in groups of independent ones (the same command for the two
 //! embodiments, for our pairs and the oracle's, for the policy variants); with
 //! `--jobs 2` (the default on two or more cores) a group's stages run side by side
-//! as `tactalign` processes, each printing into `RUN/logs/`, shown once it ends.
+//! as `tactalign` processes, each printing into `RUN/logs/`, shown once they have
+//! all ended.
 //!
 //! A stage whose output exists is skipped (delete the output to run it again); a
 //! training stage whose run has checkpoints resumes from the last one (a finished
@@ -261,8 +262,10 @@ fn run_side_by_side(w: &mut impl Write, jobs: &[Job]) -> anyhow::Result<Vec<f64>
     let mut times = Vec::new();
     let mut failed = Vec::new();
     for (job, result) in jobs.iter().zip(ended) {
-        let output = std::fs::read_to_string(&job.log).unwrap_or_default();
-        writeln!(w, "[{}] output:\n{}", job.label, output.trim_end())?;
+        match std::fs::read(&job.log) {
+            Ok(bytes) => writeln!(w, "[{}] output:\n{}", job.label, String::from_utf8_lossy(&bytes).trim_end())?,
+            Err(e) => writeln!(w, "[{}] cannot read its output {}: {e}", job.label, job.log.display())?,
+        }
         match result {
             Ok((status, secs)) if status.success() => times.push(secs),
             Ok((status, _)) => failed.push(format!("stage {} ({status}; output in {})", job.label, job.log.display())),
@@ -278,7 +281,6 @@ pub fn pipeline_command(w: &mut impl Write, args: &PipelineArgs) -> anyhow::Resu
     for path in std::iter::once(&args.out).chain(&args.data) {
         anyhow::ensure!(path.to_str().is_some(), "{}: the pipeline needs UTF-8 paths", path.display());
     }
-    anyhow::ensure!(args.jobs >= 1, "--jobs must be at least 1");
     let started = Instant::now();
     let data = args.data.clone().unwrap_or_else(|| args.out.clone());
     let mut times: Vec<(String, f64)> = Vec::new();
@@ -309,7 +311,7 @@ pub fn pipeline_command(w: &mut impl Write, args: &PipelineArgs) -> anyhow::Resu
                 jobs.push(Job { label, log: logs.join(format!("{number:02}_{}.log", st.args[0])), args: a });
             }
         }
-        for chunk in jobs.chunks(args.jobs) {
+        for chunk in jobs.chunks(args.jobs.max(1)) {
             if let [job] = chunk {
                 add(&job.args[0], run_here(w, &job.label, &job.args)?);
                 continue;

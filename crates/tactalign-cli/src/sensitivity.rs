@@ -16,7 +16,7 @@ use anyhow::Context;
 use tactalign_data::pairs::PairConfig;
 use tactalign_models::Backend;
 use tactalign_models::align::flow::Flow;
-use tactalign_models::align::pairs::{AlignmentRecordings, load_pairs, save_pairs};
+use tactalign_models::align::pairs::{AlignmentRecordings, load_pairs, pairs_config, save_pairs};
 use tactalign_models::eval::alignment::{Sensitivity, SensitivityRow, evaluate_alignment};
 use tactalign_sim::synth::Preset;
 
@@ -84,7 +84,7 @@ pub fn sensitivity_command(w: &mut impl Write, args: &SensitivityArgs) -> anyhow
         .context("cannot read the alignment recordings")?;
     let mut rows = Vec::new();
     let mut reference = None;
-    let mut flow_steps = 0;
+    let mut flow_steps = None;
     for (i, cfg) in list.iter().enumerate() {
         writeln!(w, "[{}/{}] lambda {}, delta {}", i + 1, list.len(), cfg.lambda, cfg.delta)?;
         let file = pairs_path(cfg);
@@ -94,7 +94,15 @@ pub fn sensitivity_command(w: &mut impl Write, args: &SensitivityArgs) -> anyhow
                 save_pairs(&pairs, cfg, &file).with_context(|| format!("cannot write {}", file.display()))?;
                 pairs
             }
-            _ => load_pairs(&file).with_context(|| format!("cannot read pairs {}", file.display()))?,
+            _ => {
+                let found = pairs_config(&file).with_context(|| format!("cannot read pairs {}", file.display()))?;
+                anyhow::ensure!(
+                    found == *cfg,
+                    "{}: metadata.config is {found:?}, not this config {cfg:?}; delete it to pair again",
+                    file.display()
+                );
+                load_pairs(&file).with_context(|| format!("cannot read pairs {}", file.display()))?
+            }
         };
         let flow_dir = args.out.join(format!("flow_{}", name(cfg)));
         let run = RunArgs {
@@ -108,9 +116,18 @@ pub fn sensitivity_command(w: &mut impl Write, args: &SensitivityArgs) -> anyhow
         train_flow_command(w, [h_path, r_path, &file], &run)?;
         let flow = Flow::load(&flow_dir, &device(args.device)?)
             .with_context(|| format!("cannot load the flow {}", flow_dir.display()))?;
-        flow_steps = flow.spec.flow.train.steps;
+        let steps = flow.spec.flow.train.steps;
+        anyhow::ensure!(
+            flow_steps.is_none_or(|s| s == steps) && flow.spec.n_pairs == pairs.pairs.len(),
+            "{}: trained {steps} steps on {} pairs, unlike the other configs or {}; delete it to train again",
+            flow_dir.display(),
+            flow.spec.n_pairs,
+            file.display()
+        );
+        flow_steps = Some(steps);
         let (samples, seeds) = args.eval;
-        let (report, _) = evaluate_alignment(&h, &r, &pairs, &flow, samples, seeds)?;
+        let (report, _) = evaluate_alignment(&h, &r, &pairs, &flow, samples, seeds)
+            .with_context(|| format!("cannot evaluate the flow {}", flow_dir.display()))?;
         let row = SensitivityRow::new(cfg.lambda, cfg.delta, &report);
         writeln!(
             w,
@@ -126,14 +143,15 @@ pub fn sensitivity_command(w: &mut impl Write, args: &SensitivityArgs) -> anyhow
     }
     let first = reference.context("no config was measured")?;
     let sensitivity = Sensitivity {
-        flow_steps,
+        flow_steps: flow_steps.unwrap_or_default(),
         n_samples: first.n_samples,
         n_seeds: first.n_seeds,
         emd_before: first.emd_before,
         emd_floor: first.emd_floor,
         lambda: args.lambda.clone(),
         delta: args.delta.clone(),
-        base: (base.lambda, base.delta),
+        base_lambda: base.lambda,
+        base_delta: base.delta,
         rows,
     };
     let md = tactalign_report::alignment::sensitivity_report(&args.report, &sensitivity)?;

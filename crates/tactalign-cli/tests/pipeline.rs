@@ -227,7 +227,7 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     assert!(rows.iter().all(|r| r["emd_reduction"].as_f64().unwrap().is_finite()), "{sensitivity}");
     assert_eq!(sensitivity["flow_steps"], 20, "{sensitivity}");
     // A wider delta keeps at least the pairs of a narrower one.
-    assert!(rows[2]["n_pairs"].as_u64() >= rows[1]["n_pairs"].as_u64(), "{sensitivity}");
+    assert!(rows[2]["n_pairs"].as_u64().unwrap() >= rows[1]["n_pairs"].as_u64().unwrap(), "{sensitivity}");
     let md = std::fs::read_to_string(cwd.join("report/sensitivity.md")).unwrap();
     assert!(
         md.contains("| lambda | 0.9 | 1 |") && md.contains("| paper: EMD reduction (UMAP) | 82.5 % | 83.2 % |"),
@@ -361,8 +361,11 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
 fn the_pipeline_command_runs_every_alignment_stage_and_skips_finished_ones() {
     let dir = tempfile::tempdir().unwrap();
     let cwd = dir.path();
-    let printed = ok(&["pipeline", "--preset", "tiny", "--out", "run"], cwd);
+    // Two stages at a time, each its own process with its log under run/logs.
+    let printed = ok(&["pipeline", "--preset", "tiny", "--out", "run", "--jobs", "2"], cwd);
     assert!(printed.contains("[benchmark] tactalign synth --preset tiny"), "{printed}");
+    assert!(printed.contains("(side by side: run/logs/01_train-encoder.log)"), "{printed}");
+    assert!(printed.contains("[2/11] output:") && cwd.join("run/logs/02_train-encoder.log").is_file(), "{printed}");
     assert!(printed.contains("tactalign pairs") && printed.contains("--oracle"), "{printed}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(cwd.join("run/report/alignment.json")).unwrap()).unwrap();
@@ -372,7 +375,9 @@ fn the_pipeline_command_runs_every_alignment_stage_and_skips_finished_ones() {
         assert!(cwd.join("run/report").join(file).is_file(), "{file}");
     }
     // Your own data: a benchmark-style directory, outputs elsewhere, no oracle by default.
-    let own = ok(&["pipeline", "--preset", "tiny", "--data", "run", "--out", "own"], cwd);
+    // One stage at a time, in this process.
+    let own = ok(&["pipeline", "--preset", "tiny", "--data", "run", "--out", "own", "--jobs", "1"], cwd);
+    assert!(!own.contains("side by side") && !cwd.join("own/logs").exists(), "{own}");
     assert!(!own.contains("--oracle") && !own.contains("[benchmark]"), "{own}");
     assert!(cwd.join("own/report/alignment.json").is_file(), "{own}");
     // A second run skips what exists and resumes the finished training runs.

@@ -27,9 +27,9 @@ fn median(mut secs: Vec<f64>) -> f64 {
     secs[secs.len() / 2]
 }
 
-fn unit(d: [f64; 3], lambda: f64) -> [f64; 3] {
+fn unit(d: [f64; 3]) -> [f64; 3] {
     let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-    if n > 1e-12 { d.map(|v| lambda * v / n) } else { [0.0; 3] }
+    if n > 1e-12 { d.map(|v| v / n) } else { [0.0; 3] }
 }
 
 /// One demonstration of `frames` frames in group `group`: its transitions.
@@ -57,7 +57,7 @@ fn demonstration(rng: &mut ChaCha8Rng, group: usize, episode: u32, frames: usize
     let (mut pose, mut contact_now) = pose_at(0, rng);
     for i in 0..frames - 1 {
         let (next, next_contact) = pose_at(i + 1, rng);
-        let dp = unit([0, 1, 2].map(|a| next[a] - pose[a]), 1.0);
+        let dp = unit([0, 1, 2].map(|a| next[a] - pose[a]));
         let d_obj: Vec<f64> = (3..9).map(|a| next[a] - pose[a]).collect();
         let n_obj = d_obj.iter().map(|v| v * v).sum::<f64>().sqrt();
         let mut motion = [0.0; 9];

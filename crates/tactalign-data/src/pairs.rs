@@ -24,18 +24,18 @@
 //! candidates are re-ranked exactly by `S`. Because `S >= |f^h - f^r|` (a sum of
 //! the norms of four blocks is at least the norm of their concatenation), a robot
 //! transition with `S <= b` lies within Euclidean distance `b` of the query. So
-//! the search takes the `N` Euclidean-nearest transitions, whose `N`-th best `S`
-//! (or `delta`, if smaller) is such a bound `b`, and re-ranks every transition
-//! within distance `b`: none outside can beat them, so it never misses a true
-//! neighbour. (Over the 9-D pose alone the bound is much looser: where a fingertip
+//! the search takes the `N` Euclidean-nearest transitions; if all `N` have
+//! `S < delta`, the `N`-th best of them is such a bound `b` (else `b = delta`),
+//! and it re-ranks every transition within distance `b`: none outside can beat
+//! them, so it never misses a true neighbour. (Over the 9-D pose alone the bound is much looser: where a fingertip
 //! is held still, thousands of transitions share its pose and differ only in
 //! motion.)
 
 use std::collections::BTreeMap;
 use std::num::NonZero;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{DataError, Result};
@@ -237,36 +237,6 @@ fn nearest(
     ranked(&mut within.iter().map(|r| r.item as usize))
 }
 
-/// `f` of every item, in order, on every core: threads take blocks of items in
-/// turn, so that blocks of held-still (slow) queries spread over them.
-fn in_parallel<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Result<Vec<R>> {
-    const BLOCK: usize = 256;
-    let threads = std::thread::available_parallelism().map_or(1, usize::from);
-    let next = AtomicUsize::new(0);
-    let work = || {
-        let mut done = Vec::new();
-        loop {
-            let block = next.fetch_add(1, Ordering::Relaxed);
-            let start = block * BLOCK;
-            if start >= items.len() {
-                return done;
-            }
-            let part = &items[start..(start + BLOCK).min(items.len())];
-            done.push((block, part.iter().map(&f).collect::<Vec<R>>()));
-        }
-    };
-    let mut blocks: Vec<(usize, Vec<R>)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads).map(|_| scope.spawn(work)).collect();
-        handles.into_iter().map(|h| h.join()).collect::<std::result::Result<Vec<_>, _>>()
-    })
-    .map_err(|_| DataError::Shape { field: "pairs".into(), reason: "a search thread panicked".into() })?
-    .into_iter()
-    .flatten()
-    .collect();
-    blocks.sort_by_key(|(block, _)| *block);
-    Ok(blocks.into_iter().flat_map(|(_, r)| r).collect())
-}
-
 /// Pseudo-pairs between the human and robot transition groups.
 pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<Pairs> {
     cfg.validate()?;
@@ -281,7 +251,10 @@ pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<
             field: "pairs".into(),
             reason: format!("cannot build the k-d tree: {e:?}"),
         })?;
-        let found = in_parallel(queries, |q| nearest(&tree, targets, q, cfg.n_nearest, cfg.delta))?;
+        // On every core, in order (rayon's work stealing spreads the slow queries
+        // of held-still fingertips).
+        let found: Vec<Vec<(f64, usize)>> =
+            queries.par_iter().map(|q| nearest(&tree, targets, q, cfg.n_nearest, cfg.delta)).collect();
         for (q, best) in queries.iter().zip(found) {
             for (s, j) in best {
                 out.counts.within_delta += 1;
@@ -388,8 +361,13 @@ mod tests {
         // Spread 0: every transition at one pose (a fingertip held still), so only
         // the motion terms rank them.
         for spread in [0.0, 0.3, 1.0, 3.0] {
-            let robot: Vec<Transition> = (0..400).map(|i| random(&mut rng, i, spread)).collect();
-            let human: Vec<Transition> = (0..100).map(|i| random(&mut rng, i, spread)).collect();
+            let mut robot: Vec<Transition> = (0..400).map(|i| random(&mut rng, i, spread)).collect();
+            // Exact duplicates, held still with no motion: ties at every rank.
+            let still = Transition { motion: [0.0; 9], ..robot[0] };
+            robot.extend((0..8).map(|i| Transition { at: WindowIndex { frame: 400 + i, ..still.at }, ..still }));
+            let mut human: Vec<Transition> = (0..100).map(|i| random(&mut rng, i, spread)).collect();
+            human.push(Transition { contact: true, ..still });
+            human.push(Transition { contact: false, ..still });
             let key = ("t".to_string(), "o".to_string(), 0, 0, 0);
             let cfg = PairConfig::default();
             let got = pseudo_pairs(

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 
 use tactalign_models::eval::alignment::{AlignmentReport, Embedded, ForceLatents, Sensitivity, SensitivityRow};
 
-use crate::ReportError;
 use crate::plot::{Colors, HUMAN, ROBOT, ScatterLayer, ScatterPanel, THIRD, scatter};
+use crate::{ReportError, write_json};
 
 /// The paper's figures (TactAlign, Sec. "Tactile Alignment" and App.), for the
 /// Markdown beside ours.
@@ -214,13 +214,6 @@ pub fn alignment_report(
     Ok(path)
 }
 
-/// Writes `value` as pretty JSON to `path`: last, so that a report whose JSON
-/// exists (what the pipeline checks) is complete.
-fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), ReportError> {
-    let json = serde_json::to_string_pretty(value).map_err(|source| ReportError::Json { source, path: path.into() })?;
-    std::fs::write(path, json + "\n").map_err(|source| ReportError::Io { source, path: path.into() })
-}
-
 /// Writes `sensitivity.json` and `sensitivity.md` into `dir`; returns the
 /// Markdown path.
 pub fn sensitivity_report(dir: &Path, report: &Sensitivity) -> Result<PathBuf, ReportError> {
@@ -233,7 +226,7 @@ pub fn sensitivity_report(dir: &Path, report: &Sensitivity) -> Result<PathBuf, R
         "Each config: pseudo-pairs, a flow trained {} steps, and the latent-space EMD (robot-standardised, {} \
          points per side, mean of {} seeded subsamples; EMD(H, R) {:.3}, floor {:.3}). One parameter moves, the \
          other stays at lambda = {}, delta = {}. The paper's row is its UMAP-plot EMD reduction.\n",
-        r.flow_steps, r.n_samples, r.n_seeds, r.emd_before, r.emd_floor, r.base.0, r.base.1
+        r.flow_steps, r.n_samples, r.n_seeds, r.emd_before, r.emd_floor, r.base_lambda, r.base_delta
     );
     // (parameter, its values, the paper's reductions, whether it is lambda)
     let tables = [
@@ -245,7 +238,7 @@ pub fn sensitivity_report(dir: &Path, report: &Sensitivity) -> Result<PathBuf, R
             continue;
         }
         let rows: Vec<Option<&SensitivityRow>> =
-            values.iter().map(|&v| if is_lambda { r.row(v, r.base.1) } else { r.row(r.base.0, v) }).collect();
+            values.iter().map(|&v| if is_lambda { r.row(v, r.base_delta) } else { r.row(r.base_lambda, v) }).collect();
         let cells = |f: &dyn Fn(&SensitivityRow) -> String| {
             rows.iter().map(|x| x.map_or("".into(), f)).collect::<Vec<_>>().join(" | ")
         };

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use plotters::style::RGBColor;
 use tactalign_models::eval::encoder::EncoderReport;
 
-use crate::ReportError;
 use crate::plot::{HUMAN, ROBOT, TimePanel, timeseries};
+use crate::{ReportError, write_json};
 
 /// Writes the report files into `dir`; `metrics` is the encoder run's
 /// `metrics.jsonl` (the training curves are drawn when it exists). Returns the
@@ -21,13 +21,10 @@ pub fn encoder_report(dir: &Path, report: &EncoderReport, metrics: &Path) -> Res
     if let Some(plot) = &plot {
         training_curves(&dir.join(plot), metrics, &report.embodiment)?;
     }
-    let path = dir.join(format!("{stem}.json"));
-    let json =
-        serde_json::to_string_pretty(report).map_err(|source| ReportError::Json { source, path: path.clone() })?;
-    std::fs::write(&path, json + "\n").map_err(|source| ReportError::Io { source, path })?;
     let path = dir.join(format!("{stem}.md"));
     std::fs::write(&path, markdown(report, plot.as_deref()))
         .map_err(|source| ReportError::Io { source, path: path.clone() })?;
+    write_json(&dir.join(format!("{stem}.json")), report)?;
     Ok(path)
 }
 

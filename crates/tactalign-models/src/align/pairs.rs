@@ -145,6 +145,19 @@ pub fn save_pairs(pairs: &Pairs, cfg: &PairConfig, path: &Path) -> Result<()> {
     write_atomic(path, &bytes)
 }
 
+/// The pairing config a pairs file was written with (its `config` metadata).
+pub fn pairs_config(path: &Path) -> Result<PairConfig> {
+    let bytes = std::fs::read(path).map_err(ModelError::io("reading", path))?;
+    let bad = |reason: String| ModelError::Input { reason, path: path.into() };
+    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(format!("not a safetensors file: {e}")))?;
+    let config = header
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get("config"))
+        .ok_or_else(|| bad("metadata.config missing".into()))?;
+    serde_json::from_str(config).map_err(|e| bad(format!("metadata.config: {e}")))
+}
+
 /// Reads a pairs file written by [`save_pairs`].
 pub fn load_pairs(path: &Path) -> Result<Pairs> {
     let bytes = std::fs::read(path).map_err(ModelError::io("reading", path))?;

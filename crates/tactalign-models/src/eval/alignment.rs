@@ -465,8 +465,10 @@ pub struct Sensitivity {
     pub lambda: Vec<f64>,
     /// The `delta` values swept (at the base `lambda`).
     pub delta: Vec<f64>,
-    /// The base config the other parameter is held at.
-    pub base: (f64, f64),
+    /// The `lambda` the `delta` sweep holds.
+    pub base_lambda: f64,
+    /// The `delta` the `lambda` sweep holds.
+    pub base_delta: f64,
     /// One row per distinct config.
     pub rows: Vec<SensitivityRow>,
 }
