@@ -330,47 +330,7 @@ enum Command {
     /// latent-space EMD reduction. Pairs files and flow runs go under `--out`
     /// (finished ones are reused, training resumes); the tables go to
     /// `REPORT/sensitivity.{json,md}`.
-    Sensitivity {
-        /// The human alignment recording.
-        #[arg(long)]
-        human: PathBuf,
-        /// The robot alignment recording.
-        #[arg(long)]
-        robot: PathBuf,
-        /// Latents of the human alignment recording (`tactalign encode`).
-        #[arg(long)]
-        human_latents: PathBuf,
-        /// Latents of the robot alignment recording.
-        #[arg(long)]
-        robot_latents: PathBuf,
-        /// Values of lambda, comma-separated (the paper's by default).
-        #[arg(long, value_delimiter = ',', default_values_t = [0.8, 0.9, 1.0, 1.1, 1.2])]
-        lambda: Vec<f64>,
-        /// Values of delta, comma-separated (the paper's by default).
-        #[arg(long, value_delimiter = ',', default_values_t = [1.5, 2.0, 2.5, 3.0, 3.5])]
-        delta: Vec<f64>,
-        /// Directory for the pairs files and flow runs.
-        #[arg(long)]
-        out: PathBuf,
-        /// Report directory.
-        #[arg(long)]
-        report: PathBuf,
-        /// Flow size and schedule: `tiny`, `default` or `paper`.
-        #[arg(long, default_value = "default")]
-        preset: Preset,
-        /// Override the preset's optimizer steps for every flow.
-        #[arg(long)]
-        steps: Option<usize>,
-        /// Points per side in each EMD subsample.
-        #[arg(long, default_value_t = 1000)]
-        samples: usize,
-        /// Seeded subsamples averaged.
-        #[arg(long, default_value_t = 5)]
-        seeds: usize,
-        /// `cpu` or `cuda`.
-        #[arg(long, default_value = "cpu")]
-        device: Backend,
-    },
+    Sensitivity(sensitivity::SensitivityArgs),
     /// Train an ACT policy for one task and variant on the benchmark's co-training
     /// demonstrations (SPEC 1.6): `robot_only`, `no_tactile` (proprioception only),
     /// `no_alignment` (raw glove latents) or `full` (glove latents through the flow).
@@ -1035,35 +995,7 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             let force = force.paths().map(|f| (f, probe_preset));
             eval_alignment_command(w, flows, inputs, &report, (samples, seeds), force, device)
         }
-        Command::Sensitivity {
-            human,
-            robot,
-            human_latents,
-            robot_latents,
-            lambda,
-            delta,
-            out,
-            report,
-            preset,
-            steps,
-            samples,
-            seeds,
-            device,
-        } => sensitivity::sensitivity_command(
-            w,
-            &sensitivity::SensitivityArgs {
-                recordings: [human, robot],
-                latents: [human_latents, robot_latents],
-                lambda,
-                delta,
-                out,
-                report,
-                preset,
-                steps,
-                eval: (samples, seeds),
-                device,
-            },
-        ),
+        Command::Sensitivity(args) => sensitivity::sensitivity_command(w, &args),
         Command::TrainPolicy { data, task, variant, robot_latents, human_latents, fingers, run } => {
             let fingers = if fingers.is_empty() { Finger::ALL.to_vec() } else { fingers };
             train_policy_command(w, &data, (task, variant, &fingers), [robot_latents, human_latents], &run)

@@ -23,27 +23,47 @@ use tactalign_sim::synth::Preset;
 use crate::{RunArgs, device, read_latents, train_flow_command};
 
 /// What `tactalign sensitivity` was asked to do.
+#[derive(Debug, clap::Args)]
 pub struct SensitivityArgs {
-    /// The human and robot alignment recordings.
-    pub recordings: [PathBuf; 2],
-    /// Their latents (`tactalign encode`): human, robot.
-    pub latents: [PathBuf; 2],
-    /// The `lambda` values (at the base `delta`).
-    pub lambda: Vec<f64>,
-    /// The `delta` values (at the base `lambda`).
-    pub delta: Vec<f64>,
-    /// Where the pairs files and flow runs go.
-    pub out: PathBuf,
+    /// The human alignment recording.
+    #[arg(long)]
+    human: PathBuf,
+    /// The robot alignment recording.
+    #[arg(long)]
+    robot: PathBuf,
+    /// Latents of the human alignment recording (`tactalign encode`).
+    #[arg(long)]
+    human_latents: PathBuf,
+    /// Latents of the robot alignment recording.
+    #[arg(long)]
+    robot_latents: PathBuf,
+    /// Values of lambda, comma-separated (the paper's by default), at delta 2.0.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.8, 0.9, 1.0, 1.1, 1.2])]
+    lambda: Vec<f64>,
+    /// Values of delta, comma-separated (the paper's by default), at lambda 1.0.
+    #[arg(long, value_delimiter = ',', default_values_t = [1.5, 2.0, 2.5, 3.0, 3.5])]
+    delta: Vec<f64>,
+    /// Directory for the pairs files and flow runs.
+    #[arg(long)]
+    out: PathBuf,
     /// Report directory.
-    pub report: PathBuf,
-    /// Flow size and schedule.
-    pub preset: Preset,
-    /// Override the preset's optimizer steps (every flow alike).
-    pub steps: Option<usize>,
-    /// Points per side in each EMD subsample, and seeded subsamples.
-    pub eval: (usize, usize),
+    #[arg(long)]
+    report: PathBuf,
+    /// Flow size and schedule: `tiny`, `default` or `paper`.
+    #[arg(long, default_value = "default")]
+    preset: Preset,
+    /// Override the preset's optimizer steps for every flow.
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Points per side in each EMD subsample.
+    #[arg(long, default_value_t = 1000)]
+    samples: usize,
+    /// Seeded subsamples averaged.
+    #[arg(long, default_value_t = 5)]
+    seeds: usize,
     /// `cpu` or `cuda`.
-    pub device: Backend,
+    #[arg(long, default_value = "cpu")]
+    device: Backend,
 }
 
 /// The distinct `(lambda, delta)` configs: each `lambda` at the base `delta`,
@@ -66,8 +86,8 @@ fn name(cfg: &PairConfig) -> String {
 
 /// Runs every config not done yet and writes `REPORT/sensitivity.{json,md}`.
 pub fn sensitivity_command(w: &mut impl Write, args: &SensitivityArgs) -> anyhow::Result<()> {
-    let [human, robot] = &args.recordings;
-    let [h_path, r_path] = &args.latents;
+    let (human, robot) = (&args.human, &args.robot);
+    let (h_path, r_path) = (&args.human_latents, &args.robot_latents);
     let (h, r) = (read_latents(h_path)?, read_latents(r_path)?);
     let base = PairConfig::default();
     let list = configs(args, base);
@@ -125,8 +145,7 @@ pub fn sensitivity_command(w: &mut impl Write, args: &SensitivityArgs) -> anyhow
             file.display()
         );
         flow_steps = Some(steps);
-        let (samples, seeds) = args.eval;
-        let (report, _) = evaluate_alignment(&h, &r, &pairs, &flow, samples, seeds)
+        let (report, _) = evaluate_alignment(&h, &r, &pairs, &flow, args.samples, args.seeds)
             .with_context(|| format!("cannot evaluate the flow {}", flow_dir.display()))?;
         let row = SensitivityRow::new(cfg.lambda, cfg.delta, &report);
         writeln!(
