@@ -36,10 +36,7 @@ fn main() -> ExitCode {
             for seed in 0..episodes {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 let mut world = World::new();
-                let Some(mut scene) = build_scene(task, &mut world, object, &hand, &mut rng) else {
-                    eprintln!("the benchmark has no scene for {task} yet");
-                    return ExitCode::FAILURE;
-                };
+                let mut scene = build_scene(task, &mut world, object, &hand, &mut rng);
                 let fps = embodiment.default_fps();
                 let opts = RecordOptions { fps, object_pose_known: false, object_pose_noise: (0.0, 0.0) };
                 let rec = match embodiment {

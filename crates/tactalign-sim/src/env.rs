@@ -14,11 +14,10 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::math::{Rotation, Vector};
 use tactalign_data::recording::{Embodiment, SensorLayout};
 
-use crate::hand::{Hand, add_fingers, command_fingers, place_fingers};
+use crate::hand::{Hand, add_fingers, command_fingers};
 use crate::objects::ObjectSpec;
-use crate::record::INDEX_SLOT;
 use crate::sensors::skin::{Skin, SkinParams, SkinSession};
-use crate::tasks::{Scene, Task, build_scene};
+use crate::tasks::{Command, Scene, Task, WristCommand, build_scene};
 use crate::world::{FingertipContact, PHYSICS_DT_S, World};
 
 /// Robot observation rate, frames per second.
@@ -38,9 +37,6 @@ pub struct Frame {
 /// Why an environment could not be made or stepped.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum EnvError {
-    /// The task has no scene yet.
-    #[error("the benchmark has no scene for task {0} yet")]
-    NoScene(Task),
     /// The object belongs to another task.
     #[error("object {object} belongs to {belongs}, not {task}")]
     WrongObject {
@@ -71,8 +67,8 @@ pub struct Env {
     session: SkinSession,
     rng: ChaCha8Rng,
     steps: usize,
-    /// The last command: index fingertip position and canonical wrist rotation.
-    last_command: (Vector, Rotation),
+    /// The last command.
+    last_command: Command,
 }
 
 impl Env {
@@ -84,18 +80,17 @@ impl Env {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let hand = Hand::of(Embodiment::Robot);
         let mut world = World::new();
-        let Some(mut scene) = build_scene(task, &mut world, object, &hand, &mut rng) else {
-            return Err(EnvError::NoScene(task));
-        };
+        let mut scene = build_scene(task, &mut world, object, &hand, &mut rng);
         let skin = Skin::new(SensorLayout::skin(), SkinParams::default(), &mut rng);
         let session = skin.start_session(&mut rng);
         let contacts = vec![FingertipContact::default(); scene.placements().len()];
-        let start = scene.expert(&world, &contacts, 0.0);
-        let (index_pos, rotation) =
-            start.map_or((Vector::new(0.0, 0.0, 0.2), Rotation::IDENTITY), |c| (c.index_pos, c.rotation));
-        add_fingers(&mut world, hand.tip, scene.placements(), INDEX_SLOT, (index_pos, rotation), scene.grip(0.0));
-        let mut env =
-            Self { task, world, scene, hand, skin, session, rng, steps: 0, last_command: (index_pos, rotation) };
+        let start = scene.expert(&world, &contacts, 0.0).unwrap_or(Command::Wrist(WristCommand {
+            index_pos: Vector::new(0.0, 0.0, 0.2),
+            rotation: Rotation::IDENTITY,
+        }));
+        let grip = scene.grip(0.0);
+        add_fingers(&mut world, hand.tip, scene.placements(), &start.targets(scene.placements(), grip), grip);
+        let mut env = Self { task, world, scene, hand, skin, session, rng, steps: 0, last_command: start };
         // A grasped part is picked up by the scripted demonstrator; the policy takes
         // over with it in hand (as the paper's rollouts start from a grasped object).
         while !env.scene.in_hand() && env.time_s() < env.time_limit_s() {
@@ -137,22 +132,22 @@ impl Env {
     }
 
     /// Applies `action` for one control period and returns the frames observed.
-    /// Wrist tasks: `[index x, y, z, wrist rotation vector]`.
+    /// Wrist tasks: `[index x, y, z, wrist rotation vector]`; light bulb: every
+    /// fingertip's `[x, y, z]`.
     pub fn step(&mut self, action: &[f32]) -> Result<Vec<Frame>, EnvError> {
         let expected = self.task.action_names().len();
         if action.len() != expected || action.iter().any(|v| !v.is_finite()) {
             return Err(EnvError::BadAction { expected, found: action.to_vec() });
         }
-        let index_pos = Vector::new(action[0], action[1], action[2]);
-        let rotation = Rotation::from_scaled_axis(Vector::new(action[3], action[4], action[5]));
-        self.last_command = (index_pos, rotation);
+        self.last_command = self.scene.command(action);
         let steps_per_frame = ((1.0 / PHYSICS_DT_S) / ROBOT_FPS as f32).round() as usize;
         let period_steps = ((1.0 / PHYSICS_DT_S) / self.task.control_hz() as f32).round() as usize;
         let mut frames = Vec::new();
         for _ in 0..period_steps {
             // The grip closes on its own schedule (it is not in the action space).
             let grip = self.scene.grip(self.world.time_s);
-            command_fingers(&mut self.world, self.scene.placements(), INDEX_SLOT, (index_pos, rotation), grip);
+            command_fingers(&mut self.world, &self.last_command.targets(self.scene.placements(), grip));
+            self.scene.drive(&mut self.world);
             self.world.step();
             self.scene.observe_step(&self.world);
             self.steps += 1;
@@ -164,7 +159,6 @@ impl Env {
     }
 
     fn frame(&mut self) -> Frame {
-        let (index_pos, rotation) = self.last_command;
         let contacts: Vec<FingertipContact> = self.world.fingertips.iter().map(|f| f.contact()).collect();
         let mut tactile = Vec::new();
         let dt = 1.0 / ROBOT_FPS as f32;
@@ -178,7 +172,7 @@ impl Env {
                 [p.x, p.y, p.z]
             })
             .collect();
-        let (wrist, _) = place_fingers(self.scene.placements(), INDEX_SLOT, index_pos, rotation, 1.0);
+        let (wrist, rotation) = self.last_command.targets(self.scene.placements(), 1.0).wrist;
         let r = (rotation * self.hand.wrist_offset).to_scaled_axis();
         Frame { tactile, fingertip_pos, wrist_pose: [wrist.x, wrist.y, wrist.z, r.x, r.y, r.z] }
     }
@@ -192,8 +186,6 @@ impl Env {
     /// testing the environment and as a reference policy).
     pub fn expert_action(&mut self) -> Option<Vec<f32>> {
         let contacts: Vec<FingertipContact> = self.world.fingertips.iter().map(|f| f.contact()).collect();
-        let c = self.scene.expert(&self.world, &contacts, self.world.time_s)?;
-        let r = c.rotation.to_scaled_axis();
-        Some(vec![c.index_pos.x, c.index_pos.y, c.index_pos.z, r.x, r.y, r.z])
+        Some(self.scene.expert(&self.world, &contacts, self.world.time_s)?.action(self.hand.wrist_offset))
     }
 }

@@ -13,6 +13,7 @@
 use rapier3d::math::{Rotation, Vector};
 use tactalign_data::recording::{Embodiment, GLOVE_TIP, SKIN_TIP};
 
+use crate::tasks::Targets;
 use crate::world::{FingertipParams, World};
 
 /// One fingertip's place in the wrist frame.
@@ -120,36 +121,27 @@ pub fn place_fingers(
     (wrist_pos, tips)
 }
 
-/// Adds the hand's fingertips to `world` (see [`place_fingers`]): a closed gripping
-/// fingertip starts touching, backed off by its [`FingerPlacement::press_m`]; an open
-/// one starts where it is commanded.
+/// Adds the hand's fingertips to `world` at `targets` (see [`crate::tasks::Command::targets`]):
+/// a gripping fingertip closed by `grip` starts touching, backed off by its
+/// [`FingerPlacement::press_m`]; any other starts where it is commanded.
 pub fn add_fingers(
     world: &mut World,
     tip: FingertipParams,
     placements: &[FingerPlacement],
-    index_slot: usize,
-    (index_pos, wrist_rotation): (Vector, Rotation),
+    targets: &Targets,
     grip: f32,
 ) {
-    let (_, tips) = place_fingers(placements, index_slot, index_pos, wrist_rotation, grip);
-    for (placement, (target, frame)) in placements.iter().zip(tips) {
-        let start = target - frame * Vector::Z * (placement.press_m * grip.clamp(0.0, 1.0));
-        let k = world.add_fingertip(tip, start, frame);
-        world.command(k, target, frame);
+    let press = |k: usize| placements.get(k).map_or(0.0, |p| p.press_m);
+    for (k, &(target, frame)) in targets.tips.iter().enumerate() {
+        let start = target - frame * Vector::Z * (press(k) * grip.clamp(0.0, 1.0));
+        let added = world.add_fingertip(tip, start, frame);
+        world.command(added, target, frame);
     }
 }
 
-/// Commands every fingertip of `world` for the wrist pose and grip (see
-/// [`place_fingers`]).
-pub fn command_fingers(
-    world: &mut World,
-    placements: &[FingerPlacement],
-    index_slot: usize,
-    (index_pos, wrist_rotation): (Vector, Rotation),
-    grip: f32,
-) {
-    let (_, tips) = place_fingers(placements, index_slot, index_pos, wrist_rotation, grip);
-    for (k, (target, frame)) in tips.into_iter().enumerate() {
+/// Commands every fingertip of `world` to `targets`.
+pub fn command_fingers(world: &mut World, targets: &Targets) {
+    for (k, &(target, frame)) in targets.tips.iter().enumerate() {
         world.command(k, target, frame);
     }
 }

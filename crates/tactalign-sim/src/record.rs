@@ -6,15 +6,12 @@ use rand::Rng;
 use rapier3d::math::Rotation;
 use tactalign_data::recording::{EpisodeColumns, FrameArray, POSE_DIM};
 
-use crate::hand::{Hand, add_fingers, command_fingers, place_fingers};
+use crate::hand::{Hand, add_fingers, command_fingers};
 use crate::sensors::glove::{Glove, GloveSession};
 use crate::sensors::normal;
 use crate::sensors::skin::{Skin, SkinSession};
-use crate::tasks::{Scene, WristCommand};
+use crate::tasks::{Command, Scene};
 use crate::world::{FingertipContact, PHYSICS_DT_S, World};
-
-/// Index fingertip slot in sensor order (thumb, index, middle, ring).
-pub const INDEX_SLOT: usize = 1;
 
 /// One embodiment's tactile sensor with its session state.
 pub enum Sensor<'a> {
@@ -79,10 +76,11 @@ pub fn record(
     let Some(mut command) = first else {
         return Recording { columns: EpisodeColumns::default(), success: false };
     };
-    let pose = (command.index_pos, command.rotation);
-    add_fingers(world, hand.tip, scene.placements(), INDEX_SLOT, pose, scene.grip(0.0));
+    let grip = scene.grip(0.0);
+    add_fingers(world, hand.tip, scene.placements(), &command.targets(scene.placements(), grip), grip);
     let k3 = 3 * fingers;
-    let mut cols = [k3, POSE_DIM, POSE_DIM, k3, 6].map(FrameArray::with_width);
+    let action_dim = command.action(hand.wrist_offset).len();
+    let mut cols = [k3, POSE_DIM, POSE_DIM, k3, action_dim].map(FrameArray::with_width);
     let mut tactile_rows: Option<FrameArray> = None;
     let mut frame_buf = Vec::new();
     let mut step = 0usize;
@@ -99,7 +97,8 @@ pub fn record(
         let Some(next) = scene.expert(world, &contacts, world.time_s) else { break };
         command = next;
         let grip = scene.grip(world.time_s);
-        command_fingers(world, scene.placements(), INDEX_SLOT, (command.index_pos, command.rotation), grip);
+        command_fingers(world, &command.targets(scene.placements(), grip));
+        scene.drive(world);
         world.step();
         scene.observe_step(world);
         step += 1;
@@ -124,7 +123,7 @@ fn push_frame(
     world: &World,
     scene: &dyn Scene,
     hand: &Hand,
-    command: &WristCommand,
+    command: &Command,
     contacts: &[FingertipContact],
     opts: &RecordOptions,
     rng: &mut impl Rng,
@@ -136,9 +135,8 @@ fn push_frame(
         let p = tip.position(world);
         tips.extend([p.x, p.y, p.z].map(|v| v + noise(hand.pose_noise_m)));
     }
-    let recorded_rotation = command.rotation * hand.wrist_offset;
-    let (wrist_pos, _) = place_fingers(scene.placements(), INDEX_SLOT, command.index_pos, command.rotation, 1.0);
-    let r = rotvec(recorded_rotation);
+    let (wrist_pos, rotation) = command.targets(scene.placements(), 1.0).wrist;
+    let r = rotvec(rotation * hand.wrist_offset);
     let wrist = [wrist_pos.x, wrist_pos.y, wrist_pos.z].map(|v| v + noise(hand.pose_noise_m));
     let wrist = [wrist[0], wrist[1], wrist[2], r[0], r[1], r[2]];
     let object = if opts.object_pose_known {
@@ -150,8 +148,7 @@ fn push_frame(
     };
     let force: Vec<f32> =
         contacts.iter().flat_map(|c| [c.force_sensor_n.x, c.force_sensor_n.y, c.force_sensor_n.z]).collect();
-    let a = command.index_pos;
-    let action = [a.x, a.y, a.z, r[0], r[1], r[2]];
+    let action = command.action(hand.wrist_offset);
     let _ = cols[0].push_row(&tips);
     let _ = cols[1].push_row(&wrist);
     let _ = cols[2].push_row(&object);

@@ -5,6 +5,7 @@
 //! | `play` | both | free touching of a plate and an edge | ~10 min each |
 //! | `alignment` | both | seen-object demos of the alignment tasks, object pose known | 200 human / 100 robot |
 //! | `cotrain` | both, per task | human: seen object + each human-only object; robot: seen object | 100 + 20 per object / 50 |
+//! | `cotrain` (light bulb) | human | the bulb, human only: no robot demonstrations | 20 |
 //! | `force` | both | index fingertip on a force plate, force labels | ~1,500 samples each |
 //!
 //! Alignment demonstrations are the co-training seen-object demonstrations of the
@@ -53,9 +54,6 @@ pub enum SynthError {
         /// Attempts.
         tried: usize,
     },
-    /// A configured task has no scene in the benchmark yet.
-    #[error("the benchmark has no scene for task {0} yet")]
-    NoScene(Task),
     /// I/O on the manifest.
     #[error("cannot write {}: {source}", path.display())]
     Io {
@@ -81,6 +79,9 @@ pub struct SynthConfig {
     pub human_per_other_object: usize,
     /// Robot demonstrations on the seen-by-both object, per task.
     pub robot_seen: usize,
+    /// Human light-bulb demonstrations (the task has no robot demonstrations).
+    #[serde(default)]
+    pub human_light_bulb: usize,
     /// Play data per embodiment, seconds.
     pub play_s: f64,
     /// Force-plate frames per embodiment (paper: 1,527 glove and 1,472 robot samples).
@@ -93,19 +94,20 @@ impl SynthConfig {
     /// The sizes of a preset. Ratios follow the paper (SPEC 2): human 2 : robot 1 on
     /// the seen object, human-only objects a fifth of the seen count.
     pub fn preset(preset: Preset) -> Self {
-        let (human_seen, other, robot_seen, play_s, force_frames) = match preset {
-            Preset::Tiny => (4, 1, 2, 8.0, 150),
-            Preset::Default => (40, 8, 20, 120.0, 1500),
-            Preset::Paper => (100, 20, 50, 600.0, 1500),
+        let (human_seen, other, robot_seen, light_bulb, play_s, force_frames) = match preset {
+            Preset::Tiny => (4, 1, 2, 2, 8.0, 150),
+            Preset::Default => (40, 8, 20, 8, 120.0, 1500),
+            Preset::Paper => (100, 20, 50, 20, 600.0, 1500),
         };
         Self {
-            tasks: vec![Task::Pivoting, Task::Insertion, Task::LidClosing],
+            tasks: vec![Task::Pivoting, Task::Insertion, Task::LidClosing, Task::LightBulb],
             // The paper aligns on pivoting and insertion; lid closing stays unseen
             // by the flow.
             alignment_tasks: vec![Task::Pivoting, Task::Insertion],
             human_seen,
             human_per_other_object: other,
             robot_seen,
+            human_light_bulb: light_bulb,
             play_s,
             force_frames,
             episodes_per_session: 10,
@@ -219,9 +221,7 @@ fn run_episode(
     let opts = RecordOptions { fps: embodiment.default_fps(), object_pose_known, object_pose_noise: (0.002, 0.02) };
     let (task, object, category, mut scene): (String, String, ObjectCategory, Box<dyn Scene>) = match scene {
         SceneChoice::Task(task, object) => {
-            let Some(scene) = build_scene(task, &mut world, object, &hand, rng) else {
-                return Err(SynthError::NoScene(task));
-            };
+            let scene = build_scene(task, &mut world, object, &hand, rng);
             (task.name().into(), object.name.into(), object.category, scene)
         }
         SceneChoice::Touch(mode, seconds) => {
@@ -286,9 +286,6 @@ pub fn synth(
     if out.exists() && !overwrite {
         return Err(SynthError::Exists(out.to_path_buf()));
     }
-    if let Some(&task) = cfg.tasks.iter().find(|t| !t.has_scene()) {
-        return Err(SynthError::NoScene(task));
-    }
     let mut master = ChaCha8Rng::seed_from_u64(seed);
     let hw = Hardware {
         glove: Glove::new(SensorLayout::glove(), GloveParams::default(), &mut master),
@@ -350,6 +347,10 @@ pub fn synth(
             let mut cotrain = Dataset::new(spec(embodiment, task.action_names()))?;
             for object in objects_of(task) {
                 let wanted = match (embodiment, object.category) {
+                    _ if task == Task::LightBulb => match embodiment {
+                        Embodiment::Human => cfg.human_light_bulb,
+                        Embodiment::Robot => 0,
+                    },
                     (_, ObjectCategory::UnseenByBoth) => 0,
                     (Embodiment::Human, ObjectCategory::SeenByBoth) => cfg.human_seen,
                     (Embodiment::Human, ObjectCategory::HumanOnly) => cfg.human_per_other_object,
@@ -395,7 +396,9 @@ pub fn synth(
                     push_all(&mut alignment, &kept)?;
                 }
             }
-            write("cotrain", embodiment, Some(task), &cotrain)?;
+            if !cotrain.episodes().is_empty() {
+                write("cotrain", embodiment, Some(task), &cotrain)?;
+            }
         }
         write("alignment", embodiment, None, &alignment)?;
     }

@@ -24,7 +24,7 @@ fn demo(embodiment: Embodiment, task: Task, object: &str, seed: u64) -> (bool, u
     let hand = Hand::of(embodiment);
     let spec = *objects_of(task).find(|o| o.name == object).unwrap();
     let mut world = World::new();
-    let mut scene = build_scene(task, &mut world, &spec, &hand, &mut rng).unwrap();
+    let mut scene = build_scene(task, &mut world, &spec, &hand, &mut rng);
     let opts =
         RecordOptions { fps: embodiment.default_fps(), object_pose_known: true, object_pose_noise: (0.002, 0.02) };
     let rec = match embodiment {
@@ -44,7 +44,7 @@ fn demo(embodiment: Embodiment, task: Task, object: &str, seed: u64) -> (bool, u
 
 #[test]
 fn demonstrators_succeed_on_every_object_most_of_the_time() {
-    for task in [Task::Pivoting, Task::Insertion, Task::LidClosing] {
+    for task in Task::ALL {
         let (mut wins, mut tries) = (0, 0);
         for object in objects_of(task) {
             for embodiment in Embodiment::ALL {

@@ -8,7 +8,7 @@ use tactalign_sim::tasks::Task;
 
 #[test]
 fn expert_at_the_control_rate_succeeds_in_the_environment() {
-    for task in [Task::Pivoting, Task::Insertion, Task::LidClosing] {
+    for task in Task::ALL {
         expert_succeeds(task);
     }
 }
@@ -20,8 +20,9 @@ fn expert_succeeds(task: Task) {
         let mut env = Env::reset(task, object, seed).unwrap();
         while let Some(action) = env.expert_action() {
             let frames = env.step(&action).unwrap();
-            // 10 Hz control, 100 fps observations.
-            assert_eq!(frames.len(), 10);
+            // 100 fps observations over one control period (10 or 30 Hz).
+            let per_period = 100 / task.control_hz() as usize;
+            assert!(frames.len() == per_period || frames.len() == per_period + 1, "{}", frames.len());
             assert_eq!(frames[0].tactile.len(), 4 * 30 * 3);
             assert_eq!(frames[0].fingertip_pos.len(), 12);
             if env.time_s() > env.time_limit_s() {
@@ -57,6 +58,6 @@ fn bad_actions_and_objects_are_refused() {
     assert!(matches!(env.step(&[f32::NAN; 6]), Err(EnvError::BadAction { .. })));
     let adapter = object("rvp_plus").unwrap();
     assert!(matches!(Env::reset(Task::Pivoting, adapter, 0), Err(EnvError::WrongObject { .. })));
-    let bulb = object("bulb").unwrap();
-    assert!(matches!(Env::reset(Task::LightBulb, bulb, 0), Err(EnvError::NoScene(Task::LightBulb))));
+    let mut bulb = Env::reset(Task::LightBulb, object("bulb").unwrap(), 0).unwrap();
+    assert!(matches!(bulb.step(&[0.0; 6]), Err(EnvError::BadAction { expected: 12, .. })));
 }

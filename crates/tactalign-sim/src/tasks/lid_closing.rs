@@ -16,10 +16,10 @@ use rapier3d::prelude::*;
 
 use crate::hand::{FingerPlacement, Hand};
 use crate::objects::ObjectSpec;
-use crate::record::INDEX_SLOT;
 use crate::sensors::uniform;
+use crate::tasks::INDEX_SLOT;
 use crate::tasks::grasped::{GripPoint, MateExpert, MatePlan, grip_placements, static_box, tilt_rad};
-use crate::tasks::{Scene, WristCommand};
+use crate::tasks::{Command, Scene};
 use crate::world::{FingertipContact, World, pose_vector};
 
 /// The neck's height above the bottle's shoulder, metres.
@@ -175,8 +175,8 @@ impl Scene for LidClosing {
         gap.abs() < MAX_SEAT_GAP_M && off < CLEARANCE_M + 0.001 && tilt_rad(self.pose(world).rotation) < MAX_TILT_RAD
     }
 
-    fn expert(&mut self, _world: &World, contacts: &[FingertipContact], t_s: f64) -> Option<WristCommand> {
-        self.expert.command(contacts, t_s)
+    fn expert(&mut self, _world: &World, contacts: &[FingertipContact], t_s: f64) -> Option<Command> {
+        self.expert.command(contacts, t_s).map(Command::from)
     }
 
     fn time_limit_s(&self) -> f64 {

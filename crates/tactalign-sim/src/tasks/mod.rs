@@ -10,29 +10,32 @@
 pub mod grasped;
 pub mod insertion;
 pub mod lid_closing;
+pub mod light_bulb;
 pub mod pivoting;
 pub mod touch;
 
 use rapier3d::math::{Rotation, Vector};
 use serde::{Deserialize, Serialize};
 
-use crate::hand::FingerPlacement;
+use crate::hand::{FingerPlacement, place_fingers};
 use crate::world::{FingertipContact, World};
 
-/// Builds `task`'s scene for `object` in `world`, or `None` for a task whose scene
-/// is not implemented yet.
+/// Index fingertip slot in sensor order (thumb, index, middle, ring).
+pub const INDEX_SLOT: usize = 1;
+
+/// Builds `task`'s scene for `object` in `world`.
 pub fn build_scene(
     task: Task,
     world: &mut World,
     object: &crate::objects::ObjectSpec,
     hand: &crate::hand::Hand,
     rng: &mut impl rand::Rng,
-) -> Option<Box<dyn Scene>> {
+) -> Box<dyn Scene> {
     match task {
-        Task::Pivoting => Some(Box::new(pivoting::Pivoting::build(world, *object, hand, rng))),
-        Task::Insertion => Some(Box::new(insertion::Insertion::build(world, *object, hand, rng))),
-        Task::LidClosing => Some(Box::new(lid_closing::LidClosing::build(world, *object, hand, rng))),
-        Task::LightBulb => None,
+        Task::Pivoting => Box::new(pivoting::Pivoting::build(world, *object, hand, rng)),
+        Task::Insertion => Box::new(insertion::Insertion::build(world, *object, hand, rng)),
+        Task::LidClosing => Box::new(lid_closing::LidClosing::build(world, *object, hand, rng)),
+        Task::LightBulb => Box::new(light_bulb::LightBulb::build(world, *object, hand, rng)),
     }
 }
 
@@ -46,6 +49,62 @@ pub struct WristCommand {
     pub rotation: Rotation,
 }
 
+/// What a scene's hand is told to do, one per physics step.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Command {
+    /// Wrist tasks: the index fingertip and the wrist; the other fingertips follow
+    /// rigidly from the grasp.
+    Wrist(WristCommand),
+    /// Light-bulb screwing: every fingertip on its own, the wrist held still.
+    Fingertips {
+        /// Wrist position (m) and canonical rotation, static.
+        wrist: (Vector, Rotation),
+        /// Each fingertip's commanded position (m, world) and sensor frame, in sensor order.
+        tips: Vec<(Vector, Rotation)>,
+    },
+}
+
+impl From<WristCommand> for Command {
+    fn from(c: WristCommand) -> Self {
+        Command::Wrist(c)
+    }
+}
+
+/// Where a [`Command`] sends the hand.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Targets {
+    /// Wrist position (m) and canonical rotation (before the embodiment's offset).
+    pub wrist: (Vector, Rotation),
+    /// Each fingertip's commanded position (m) and sensor frame, in sensor order.
+    pub tips: Vec<(Vector, Rotation)>,
+}
+
+impl Command {
+    /// Where the fingertips go with the grip `grip` closed (see
+    /// [`crate::hand::place_fingers`]; fingertip commands have no grip).
+    pub fn targets(&self, placements: &[FingerPlacement], grip: f32) -> Targets {
+        match self {
+            Command::Wrist(c) => {
+                let (wrist_pos, tips) = place_fingers(placements, INDEX_SLOT, c.index_pos, c.rotation, grip);
+                Targets { wrist: (wrist_pos, c.rotation), tips }
+            }
+            Command::Fingertips { wrist, tips } => Targets { wrist: *wrist, tips: tips.clone() },
+        }
+    }
+
+    /// The recorded action (SPEC 1.6): wrist tasks `[index x, y, z, rotation vector
+    /// of the wrist turned by `wrist_offset`]`; light bulb every fingertip's `[x, y, z]`.
+    pub fn action(&self, wrist_offset: Rotation) -> Vec<f32> {
+        match self {
+            Command::Wrist(c) => {
+                let (p, r) = (c.index_pos, (c.rotation * wrist_offset).to_scaled_axis());
+                vec![p.x, p.y, p.z, r.x, r.y, r.z]
+            }
+            Command::Fingertips { tips, .. } => tips.iter().flat_map(|(p, _)| [p.x, p.y, p.z]).collect(),
+        }
+    }
+}
+
 /// What every task scene offers the recorder and the closed-loop environment.
 pub trait Scene {
     /// Fingertip placements in the wrist frame, in sensor order (index in slot 1).
@@ -54,10 +113,22 @@ pub trait Scene {
     fn object_pose(&self, world: &World) -> [f32; 6];
     /// Called after every physics step (for success tests that watch the motion).
     fn observe_step(&mut self, world: &World);
+    /// Called before every physics step, for a scene that drives parts of its world
+    /// (the lamp's thread).
+    fn drive(&mut self, _world: &mut World) {}
     /// Whether the task is accomplished now.
     fn success(&self, world: &World) -> bool;
     /// The scripted demonstrator's command, from what the hand feels; `None` when done.
-    fn expert(&mut self, world: &World, contacts: &[FingertipContact], t_s: f64) -> Option<WristCommand>;
+    fn expert(&mut self, world: &World, contacts: &[FingertipContact], t_s: f64) -> Option<Command>;
+    /// The command an action stands for (SPEC 1.6 action space, robot base frame;
+    /// its length checked by the caller). Wrist tasks: `[index x, y, z, wrist
+    /// rotation vector]`.
+    fn command(&self, action: &[f32]) -> Command {
+        Command::Wrist(WristCommand {
+            index_pos: Vector::new(action[0], action[1], action[2]),
+            rotation: Rotation::from_scaled_axis(Vector::new(action[3], action[4], action[5])),
+        })
+    }
     /// Longest episode, seconds.
     fn time_limit_s(&self) -> f64;
     /// How closed the grip is at `t_s` (0 open, 1 closed; see
@@ -124,9 +195,10 @@ impl Task {
         }
     }
 
-    /// Whether the benchmark has this task's scene yet.
-    pub fn has_scene(self) -> bool {
-        !matches!(self, Task::LightBulb)
+    /// Whether the action and the policy's proprioception carry the wrist (the
+    /// light bulb's wrist stays still; paper App. "H2R Policy -- Lightbulb Screwing").
+    pub fn has_wrist(self) -> bool {
+        self != Task::LightBulb
     }
 
     /// Names of the action dimensions.

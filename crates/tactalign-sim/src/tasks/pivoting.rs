@@ -17,9 +17,9 @@ use rapier3d::prelude::*;
 
 use crate::hand::{FingerPlacement, Hand};
 use crate::objects::ObjectSpec;
-use crate::record::INDEX_SLOT;
 use crate::sensors::uniform;
-use crate::tasks::{Scene, WristCommand};
+use crate::tasks::INDEX_SLOT;
+use crate::tasks::{Command, Scene, WristCommand};
 use crate::world::{FingertipContact, World};
 
 /// How far past its balance angle the box leans on the wall, radians: the wall stands
@@ -287,9 +287,9 @@ impl Scene for Pivoting {
     }
 
     /// Feels the index fingertip's contact force, as a person would.
-    fn expert(&mut self, world: &World, contacts: &[FingertipContact], t_s: f64) -> Option<WristCommand> {
+    fn expert(&mut self, world: &World, contacts: &[FingertipContact], t_s: f64) -> Option<Command> {
         let force = contacts.get(INDEX_SLOT).map_or(0.0, |c| c.force_world_n.length());
-        self.demonstrate(world, force, t_s)
+        self.demonstrate(world, force, t_s).map(Command::from)
     }
 
     fn time_limit_s(&self) -> f64 {

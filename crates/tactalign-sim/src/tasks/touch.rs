@@ -14,7 +14,7 @@ use rapier3d::prelude::*;
 
 use crate::hand::{FingerPlacement, Hand};
 use crate::sensors::uniform;
-use crate::tasks::{Scene, WristCommand};
+use crate::tasks::{Command, Scene, WristCommand};
 use crate::world::{FingertipContact, World};
 
 /// Which touching script runs.
@@ -130,13 +130,13 @@ impl Scene for Touch {
 
     /// The command at `t_s`: hover 6 mm above the next stroke, press along a smooth
     /// bump of the planned depth while sliding, lift.
-    fn expert(&mut self, _world: &World, _contacts: &[FingertipContact], t_s: f64) -> Option<WristCommand> {
+    fn expert(&mut self, _world: &World, _contacts: &[FingertipContact], t_s: f64) -> Option<Command> {
         if t_s >= self.duration_s {
             return None;
         }
         let stroke = self.strokes.iter().find(|s| t_s < s.start_s + s.duration_s).or(self.strokes.last());
         let Some(s) = stroke else {
-            return Some(WristCommand { index_pos: Vector::new(0.0, 0.0, 0.05), rotation: Rotation::IDENTITY });
+            return Some(WristCommand { index_pos: Vector::new(0.0, 0.0, 0.05), rotation: Rotation::IDENTITY }.into());
         };
         let u = ((t_s - s.start_s) / s.duration_s).clamp(0.0, 1.0) as f32;
         // 0 -> 1 -> 0 bump over the stroke; hover before it starts.
@@ -144,6 +144,6 @@ impl Scene for Touch {
         let hover = 0.006 * (1.0 - bump);
         let press = -s.depth_m * bump;
         let pos = s.centre + s.slide * (u - 0.5) + Vector::new(0.0, 0.0, hover + press);
-        Some(WristCommand { index_pos: pos, rotation: s.rotation })
+        Some(WristCommand { index_pos: pos, rotation: s.rotation }.into())
     }
 }
