@@ -348,6 +348,11 @@ enum Command {
         /// Latents of the robot co-training recording (`tactalign encode`); tactile variants.
         #[arg(long)]
         robot_latents: Option<PathBuf>,
+        /// The robot encoder rollouts encode the skin with, for a tactile policy of a
+        /// task without robot demonstrations (`light_bulb`); otherwise the robot
+        /// latents name theirs.
+        #[arg(long)]
+        robot_encoder: Option<PathBuf>,
         /// Latents of the human co-training recording: raw (`tactalign encode`) for
         /// `no_alignment`, aligned (`tactalign align`) for `full`.
         #[arg(long)]
@@ -725,24 +730,28 @@ fn read_manifest(dir: &Path) -> anyhow::Result<Manifest> {
     serde_json::from_str(&text).with_context(|| format!("invalid {}", path.display()))
 }
 
-/// The `cotrain` recording of `task` by `embodiment` in a benchmark directory.
-fn cotrain_recording(dir: &Path, task: Task, embodiment: Embodiment) -> anyhow::Result<PathBuf> {
-    let manifest = read_manifest(dir)?;
-    manifest
+/// The `cotrain` recording of `task` by `embodiment` a benchmark directory's
+/// manifest lists, if any.
+fn find_cotrain(dir: &Path, task: Task, embodiment: Embodiment) -> anyhow::Result<Option<PathBuf>> {
+    Ok(read_manifest(dir)?
         .datasets
         .iter()
         .find(|d| d.role == "cotrain" && d.embodiment == embodiment && d.task.as_deref() == Some(task.name()))
-        .map(|d| dir.join(&d.path))
-        .with_context(|| {
-            format!("{} lists no {task} co-training recording of the {embodiment}", dir.join(MANIFEST).display())
-        })
+        .map(|d| dir.join(&d.path)))
+}
+
+/// The `cotrain` recording of `task` by `embodiment` in a benchmark directory.
+fn cotrain_recording(dir: &Path, task: Task, embodiment: Embodiment) -> anyhow::Result<PathBuf> {
+    find_cotrain(dir, task, embodiment)?.with_context(|| {
+        format!("{} lists no {task} co-training recording of the {embodiment}", dir.join(MANIFEST).display())
+    })
 }
 
 fn train_policy_command(
     w: &mut impl Write,
     data: &Path,
     (task, variant, fingers): (Task, Variant, &[Finger]),
-    [robot_latents, human_latents]: [Option<PathBuf>; 2],
+    [robot_latents, human_latents, robot_encoder]: [Option<PathBuf>; 3],
     run: &RunArgs,
 ) -> anyhow::Result<()> {
     let out = &run.out;
@@ -768,10 +777,26 @@ fn train_policy_command(
             None => Ok(None),
         }
     };
-    let robot_path = cotrain_recording(data, task, Embodiment::Robot)?;
-    let robot_data =
-        read_dataset(&robot_path).with_context(|| format!("cannot read dataset {}", robot_path.display()))?;
-    let robot_lat = flag(&robot_latents, "robot-latents", "`tactalign encode` of the robot co-training recording")?;
+    // A task may have human demonstrations only (the light bulb): then no robot
+    // recording, and tactile policies name the robot encoder themselves.
+    let robot = if variant.uses_human() && find_cotrain(data, task, Embodiment::Robot)?.is_none() {
+        if robot_latents.is_some() {
+            eprintln!("note: ignoring --robot-latents: {} has no robot {task} demonstrations", data.display());
+        }
+        if variant.uses_tactile() && robot_encoder.is_none() {
+            anyhow::bail!(
+                "{} has no robot {task} demonstrations: the {variant} variant needs --robot-encoder \
+                 (the encoder rollouts encode the skin with)",
+                data.join(MANIFEST).display()
+            );
+        }
+        None
+    } else {
+        let path = cotrain_recording(data, task, Embodiment::Robot)?;
+        let dataset = read_dataset(&path).with_context(|| format!("cannot read dataset {}", path.display()))?;
+        let what = "`tactalign encode` of the robot co-training recording";
+        Some((path, dataset, flag(&robot_latents, "robot-latents", what)?))
+    };
     let human = if variant.uses_human() {
         let path = cotrain_recording(data, task, Embodiment::Human)?;
         let dataset = read_dataset(&path).with_context(|| format!("cannot read dataset {}", path.display()))?;
@@ -788,8 +813,9 @@ fn train_policy_command(
         None
     };
     let inputs = PolicyInputs {
-        robot: Some(source(&robot_path, &robot_data, &robot_lat)),
+        robot: robot.as_ref().map(|(p, d, l)| source(p, d, l)),
         human: human.as_ref().map(|(p, d, l)| source(p, d, l)),
+        robot_encoder: robot_encoder.as_deref(),
     };
     let started = std::time::Instant::now();
     let policy = train_policy(&inputs, task, variant, &fingers, &cfg, out, run.resume, &device(run.device)?)
@@ -996,9 +1022,10 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             eval_alignment_command(w, flows, inputs, &report, (samples, seeds), force, device)
         }
         Command::Sensitivity(args) => sensitivity::sensitivity_command(w, &args),
-        Command::TrainPolicy { data, task, variant, robot_latents, human_latents, fingers, run } => {
+        Command::TrainPolicy { data, task, variant, robot_latents, robot_encoder, human_latents, fingers, run } => {
             let fingers = if fingers.is_empty() { Finger::ALL.to_vec() } else { fingers };
-            train_policy_command(w, &data, (task, variant, &fingers), [robot_latents, human_latents], &run)
+            let given = [robot_latents, human_latents, robot_encoder];
+            train_policy_command(w, &data, (task, variant, &fingers), given, &run)
         }
         Command::EvalPolicy { policy, report, rollouts, seed, robot_encoder, expert, device } => {
             let rollouts = Rollouts { count: rollouts, seed, expert };

@@ -154,11 +154,14 @@ fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Resu
     Ok(list)
 }
 
-/// Per task with co-training recordings of both embodiments: latents, aligned
-/// glove latents, the four variants; then one evaluation of them all.
+/// Per task with co-training recordings: latents, aligned glove latents, the
+/// variants (the four of the paper's Tables 1-2; for a task with human
+/// demonstrations only, Table 3's three, rolled out with the robot encoder); then one
+/// evaluation of them all.
 fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &Path) -> Vec<Group> {
     let (out, preset) = (args.out.as_path(), format!("{:?}", args.preset).to_lowercase());
     let (lat, p) = (out.join("latents"), preset.as_str());
+    let robot_encoder = out.join("encoder_robot");
     let mut tasks: Vec<&str> = Vec::new();
     for task in manifest.datasets.iter().filter(|d| d.role == "cotrain").filter_map(|d| d.task.as_deref()) {
         if !tasks.contains(&task) {
@@ -169,11 +172,13 @@ fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &P
     let mut evaluated: Vec<String> = vec!["eval-policy".into()];
     for task in tasks {
         let recording = |e| find(manifest, data, "cotrain", e, Some(task));
-        let (Some(human), Some(robot)) = (recording(Embodiment::Human), recording(Embodiment::Robot)) else { continue };
+        let Some(human) = recording(Embodiment::Human) else { continue };
+        let robot = recording(Embodiment::Robot);
         let latents = |tag: &str| lat.join(format!("cotrain_{task}_{tag}.safetensors"));
         let (h, r, g) = (latents("human"), latents("robot"), latents("human_aligned"));
         let mut encode = Group::new();
-        for (e, dataset, file) in [("human", &human, &h), ("robot", &robot, &r)] {
+        for (e, dataset, file) in [("human", Some(&human), &h), ("robot", robot.as_ref(), &r)] {
+            let Some(dataset) = dataset else { continue };
             let encoder = out.join(format!("encoder_{e}"));
             encode.push(stage(
                 file.clone(),
@@ -182,12 +187,17 @@ fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &P
         }
         list.push(encode);
         list.push(vec![stage(g.clone(), &["align", "--flow", s(flow), "--latents", s(&h), "--out", s(&g)])]);
-        let variants: [(&str, Vec<&str>); 4] = [
-            ("robot_only", vec!["--robot-latents", s(&r)]),
-            ("no_tactile", vec![]),
-            ("no_alignment", vec!["--robot-latents", s(&r), "--human-latents", s(&h)]),
-            ("full", vec!["--robot-latents", s(&r), "--human-latents", s(&g)]),
-        ];
+        // The robot's touch: its latents, or (no robot demonstrations) its encoder.
+        let robot_touch = match robot {
+            Some(_) => vec!["--robot-latents", s(&r)],
+            None => vec!["--robot-encoder", s(&robot_encoder)],
+        };
+        let glove = |latents| [robot_touch.as_slice(), &["--human-latents", latents]].concat();
+        let mut variants: Vec<(&str, Vec<&str>)> =
+            vec![("no_tactile", vec![]), ("no_alignment", glove(s(&h))), ("full", glove(s(&g)))];
+        if robot.is_some() {
+            variants.insert(0, ("robot_only", robot_touch.clone()));
+        }
         let mut policies = Group::new();
         for (variant, inputs) in variants {
             let run = out.join(format!("policy_{task}_{variant}"));

@@ -355,6 +355,40 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     assert_eq!(report["reference"]["pivoting"].as_object().unwrap().len(), 7, "{report}");
     let md = std::fs::read_to_string(cwd.join("report/policy.md")).unwrap();
     assert!(md.contains("| pivoting / human_only |") && md.contains("TactAlign"), "{md}");
+
+    // The light bulb: human demonstrations only; tactile policies name the robot
+    // encoder, and the robot-only variant has nothing to learn from.
+    let dataset = "bench/cotrain_light_bulb_human";
+    ok(&["encode", "--encoder", "enc_human", "--dataset", dataset, "--out", "bulb_human.safetensors"], cwd);
+    ok(&["align", "--flow", "flow", "--latents", "bulb_human.safetensors", "--out", "bulb_aligned.safetensors"], cwd);
+    let bulb = |variant: &str, extra: &[&str]| {
+        let mut args = vec!["train-policy", "--data", "bench", "--task", "light_bulb", "--variant", variant];
+        args.extend_from_slice(extra);
+        let out = format!("bulb_{variant}");
+        args.extend_from_slice(&["--preset", "tiny", "--out", &out]);
+        tactalign(&args, cwd)
+    };
+    let out = bulb("full", &["--human-latents", "bulb_aligned.safetensors"]);
+    let text = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success() && text.contains("--robot-encoder") && text.contains("manifest.json"), "{text}");
+    let out = bulb("robot_only", &[]);
+    let text = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success() && text.contains("lists no light_bulb co-training recording of the robot"), "{text}");
+    let out = bulb("full", &["--human-latents", "bulb_aligned.safetensors", "--robot-encoder", "enc_robot"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let config = std::fs::read_to_string(cwd.join("bulb_full/checkpoints/last/pretrained_model/config.json")).unwrap();
+    let config: serde_json::Value = serde_json::from_str(&config).unwrap();
+    // Four fingertip positions, no wrist; twelve actions.
+    assert_eq!(config["proprio_dim"], 12, "{config}");
+    assert_eq!(config["action_names"].as_array().unwrap().len(), 12, "{config}");
+    ok(&["eval-policy", "--report", "report", "--rollouts", "1", "--policy", "bulb_full"], cwd);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cwd.join("report/policy.json")).unwrap()).unwrap();
+    assert_eq!(report["tasks"]["light_bulb"]["full"]["bulb"]["rollouts"], 1, "{report}");
+    // Table 3 is not averaged into Tables 1-2.
+    assert_eq!(report["averages"]["full"]["rollouts"], 7, "{report}");
+    let md = std::fs::read_to_string(cwd.join("report/policy.md")).unwrap();
+    assert!(md.contains("paper Table 3") && md.contains("| pivoting / human_only |"), "{md}");
 }
 
 #[test]

@@ -3,7 +3,9 @@
 //!
 //! `policy.json` (SPEC 3): `tasks.<task>.<variant>.<object>` with `category`,
 //! `rollouts`, `successes`, `success_rate`; `averages.<variant>` with the mean
-//! success rate over objects, overall and per category. Evaluations of other
+//! success rate over the co-training tasks' objects (Tables 1-2; the light bulb,
+//! learned from human data alone, is Table 3 and not averaged in), overall and per
+//! category. Evaluations of other
 //! (task, variant) pairs already in the file are kept, so variants can be
 //! evaluated one at a time.
 
@@ -25,7 +27,7 @@ use crate::plot::{HUMAN, ROBOT, THIRD, TimePanel, timeseries};
 /// Mean success rates of one variant over objects.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VariantAverage {
-    /// Over every evaluated object of every task.
+    /// Over every evaluated object of every co-training task.
     pub success_rate: f64,
     /// Per category, over the objects of that category.
     pub by_category: BTreeMap<ObjectCategory, f64>,
@@ -81,7 +83,7 @@ impl PolicyReport {
         self.averages.clear();
         for variant in Variant::ALL {
             let results: Vec<&ObjectResult> =
-                self.tasks.values().filter_map(|t| t.get(&variant)).flat_map(|o| o.values()).collect();
+                self.cotrain_tasks().filter_map(|(_, t)| t.get(&variant)).flat_map(|o| o.values()).collect();
             if results.is_empty() {
                 continue;
             }
@@ -94,12 +96,31 @@ impl PolicyReport {
                 })
                 .collect();
             let rollouts = results.iter().map(|r| r.rollouts).sum();
-            let per_policy = self.policies.values().filter_map(|t| t.get(&variant)).flatten().copied().collect();
+            let per_policy = (self.policies.iter())
+                .filter(|(task, _)| !is_human_only(task))
+                .filter_map(|(_, t)| t.get(&variant))
+                .flatten()
+                .copied()
+                .collect();
             self.averages
                 .insert(variant, VariantAverage { success_rate: mean(&results), by_category, rollouts, per_policy });
         }
     }
+
+    /// The co-training tasks (Tables 1-2): every task but the human-only ones.
+    fn cotrain_tasks(&self) -> impl Iterator<Item = (&String, &BTreeMap<Variant, BTreeMap<String, ObjectResult>>)> {
+        self.tasks.iter().filter(|(task, _)| !is_human_only(task))
+    }
 }
+
+/// Whether `task` is learned from human data alone (paper Table 3).
+fn is_human_only(task: &str) -> bool {
+    Task::from_name(task).is_some_and(Task::human_only)
+}
+
+/// The paper's Table 3 (light-bulb screwing, success over 10 rollouts).
+const PAPER_LIGHT_BULB: [(Variant, f64); 3] =
+    [(Variant::NoTactile, 0.0), (Variant::NoAlignment, 0.0), (Variant::Full, 1.0)];
 
 fn pct(rate: f64) -> String {
     format!("{:.0} %", 100.0 * rate)
@@ -146,7 +167,8 @@ fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
          actions per chunk), averaged over the objects of each category (layout of the paper's Tables 1-2).\n"
     );
     s.push_str(&header("task / objects"));
-    for (task, by_variant) in &report.tasks {
+    let cotrain: Vec<_> = report.cotrain_tasks().collect();
+    for &(task, by_variant) in &cotrain {
         for category in ObjectCategory::ALL {
             let mut cells: Vec<String> = variants.iter().map(|v| category_rate(by_variant.get(v), category)).collect();
             if with_reference {
@@ -167,15 +189,20 @@ fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
         }
         let _ = writeln!(s, "| **{task} / average over objects** | {} |", cells.join(" | "));
     }
-    if report.tasks.len() > 1 {
+    if cotrain.len() > 1 {
         let mut cells: Vec<String> = variants.iter().map(|v| pct(report.averages[v].success_rate)).collect();
         if with_reference {
-            let rs: Vec<f64> = report.reference.values().flat_map(|o| o.values()).map(|r| r.success_rate).collect();
+            let rs: Vec<f64> = (report.reference.iter())
+                .filter(|(task, _)| !is_human_only(task))
+                .flat_map(|(_, o)| o.values())
+                .map(|r| r.success_rate)
+                .collect();
             cells.push(pct(rs.iter().sum::<f64>() / rs.len().max(1) as f64));
         }
         let _ = writeln!(s, "| **all tasks, average over objects** | {} |", cells.join(" | "));
     }
     s.push('\n');
+    light_bulb_table(&mut s, report);
 
     let _ = writeln!(s, "## Per object (successes / rollouts)\n");
     s.push_str(&header("task / object (category)"));
@@ -204,6 +231,31 @@ fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
         }
     }
     s
+}
+
+/// The paper's Table 3 beside ours: the human-only tasks, zero robot data.
+fn light_bulb_table(s: &mut String, report: &PolicyReport) {
+    for (task, by_variant) in report.tasks.iter().filter(|(task, _)| is_human_only(task)) {
+        let _ = writeln!(
+            s,
+            "## {task}: human demonstrations only, zero robot data (paper Table 3)\n\n\
+             | | {} |\n|---|{}",
+            PAPER_LIGHT_BULB.map(|(v, _)| v.label()).join(" | "),
+            "---:|".repeat(PAPER_LIGHT_BULB.len())
+        );
+        let ours: Vec<String> = PAPER_LIGHT_BULB
+            .iter()
+            .map(|(v, _)| by_variant.get(v).map_or("–".into(), |o| pct(object_mean(Some(o)))))
+            .collect();
+        let paper: Vec<String> = PAPER_LIGHT_BULB.iter().map(|&(_, r)| pct(r)).collect();
+        let _ = writeln!(s, "| success rate (ours) | {} |", ours.join(" | "));
+        let _ = writeln!(s, "| success rate (paper) | {} |", paper.join(" | "));
+        if let Some(reference) = report.reference.get(task) {
+            let _ =
+                writeln!(s, "\nScripted robot demonstrator in the same loop: {}.", pct(object_mean(Some(reference))));
+        }
+        s.push('\n');
+    }
 }
 
 fn rollout_plot(path: &Path, eval: &PolicyEvaluation, r: &Rollout) -> Result<(), ReportError> {

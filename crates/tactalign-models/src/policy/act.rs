@@ -34,7 +34,8 @@ use crate::train::{Objective, StepOutput};
 /// What the policy sees and does, in numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ActDims {
-    /// Proprioception: the policy's fingertip positions and the wrist rotation vector, `F * 3 + 3`.
+    /// Proprioception: the policy's fingertip positions and, for wrist tasks, the
+    /// wrist rotation vector: `F * 3 (+ 3)`.
     pub proprio: usize,
     /// Tactile tokens `F`, one per fingertip the policy reads (0 without tactile input).
     pub fingers: usize,

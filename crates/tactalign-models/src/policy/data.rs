@@ -3,7 +3,8 @@
 //! Every frame `t` of a demonstration of the task is one sample:
 //! - observation at `t`, for the policy's fingertips `F` (sensor slots):
 //!   their tactile latents (windows ending at `t`), their (Savitzky–Golay smoothed)
-//!   positions `[F * 3]` and the wrist rotation vector `[3]`;
+//!   positions `[F * 3]` and, for wrist tasks, the wrist rotation vector `[3]`
+//!   (the light bulb's wrist stays still: positions only);
 //! - actions at `t, t + s, .., t + (C - 1) s`, where `s = fps / control_hz` frames
 //!   is one control period (human 3, robot 10 at 10 Hz), so that a chunk spans the
 //!   same time for both embodiments; steps past the episode's end repeat its last
@@ -40,7 +41,8 @@ pub struct Source<'a> {
 pub struct Samples {
     /// `N`.
     pub len: usize,
-    /// `(N, P)`: fingertip positions (m) and wrist rotation vector (rad).
+    /// `(N, P)`: fingertip positions (m) and, for wrist tasks, the wrist rotation
+    /// vector (rad).
     pub proprio: Vec<f32>,
     /// `(N, F * d)` tactile latents, empty without tactile input.
     pub tactile: Vec<f32>,
@@ -59,6 +61,12 @@ impl Samples {
         self.actions.extend(other.actions);
         self.pad.extend(other.pad);
     }
+}
+
+/// Proprioception width for `fingers` fingertips: `F * 3`, plus the wrist rotation
+/// vector's 3 for wrist tasks.
+pub fn proprio_dim(task: Task, fingers: usize) -> usize {
+    fingers * 3 + if task.has_wrist() { 3 } else { 0 }
 }
 
 /// Frames per control period at `fps` (at least 1).
@@ -189,7 +197,7 @@ pub fn slots_of(sensor: &SensorLayout, fingers: &[Finger]) -> std::result::Resul
 pub fn samples(source: &Source<'_>, task: Task, slots: &[usize], chunk: usize, shift: Quat) -> Result<Samples> {
     let spec = source.dataset.spec();
     let stride = frame_stride(spec.fps, task.control_hz());
-    let wrist_task = task != Task::LightBulb;
+    let wrist_task = task.has_wrist();
     let expected = task.action_names();
     if spec.action_names != expected {
         return Err(ModelError::Input {
@@ -215,8 +223,10 @@ pub fn samples(source: &Source<'_>, task: Task, slots: &[usize], chunk: usize, s
             for &k in slots {
                 out.proprio.extend_from_slice(&positions[3 * k..3 * k + 3]);
             }
-            let wrist = processed.wrist_pose.row(t).unwrap_or_default();
-            out.proprio.extend(shift_rotation(&wrist[3..6], shift));
+            if wrist_task {
+                let wrist = processed.wrist_pose.row(t).unwrap_or_default();
+                out.proprio.extend(shift_rotation(&wrist[3..6], shift));
+            }
             if let Some(rows) = &rows {
                 rows.push(e, t, slots, &mut out.tactile)?;
             }

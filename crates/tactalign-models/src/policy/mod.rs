@@ -34,7 +34,7 @@ use crate::error::{ModelError, Result};
 use crate::fs::read_json;
 use crate::norm::Standardizer;
 use crate::policy::act::{Act, ActBatch, ActDims};
-use crate::policy::data::{Samples, Source, finger_slots, mean_wrist_rotation, samples, wrist_shift};
+use crate::policy::data::{Samples, Source, finger_slots, mean_wrist_rotation, proprio_dim, samples, wrist_shift};
 use crate::train::{Batches, fit, gather_rows};
 
 /// File of the policy's normalisation in `pretrained_model/`.
@@ -141,7 +141,7 @@ pub struct PolicySpec {
     pub fingers: Vec<Finger>,
     /// Tactile latent dimension `d`; 0 without tactile input.
     pub latent_dim: usize,
-    /// Proprioception width `P = F * 3 + 3`.
+    /// Proprioception width `P`: `F * 3`, plus 3 for wrist tasks.
     pub proprio_dim: usize,
     /// Quaternion `[x, y, z, w]` right-multiplied onto human wrist rotations.
     pub wrist_shift: [f32; 4],
@@ -194,6 +194,9 @@ pub struct PolicyInputs<'a> {
     pub robot: Option<Source<'a>>,
     /// Human co-training demonstrations (absent for the robot-only variant).
     pub human: Option<Source<'a>>,
+    /// The robot encoder rollouts encode the skin with, for a tactile policy of a
+    /// task without robot demonstrations (otherwise the robot latents name theirs).
+    pub robot_encoder: Option<&'a Path>,
 }
 
 fn check_inputs(inputs: &PolicyInputs<'_>, variant: Variant, run: &Path) -> Result<()> {
@@ -256,7 +259,9 @@ pub fn train_policy(
     cfg.validate()?;
     check_inputs(inputs, variant, run)?;
     let shift = match (inputs.human, inputs.robot) {
-        (Some(h), Some(r)) => wrist_shift(mean_wrist_rotation(&h, task)?, mean_wrist_rotation(&r, task)?),
+        (Some(h), Some(r)) if task.has_wrist() => {
+            wrist_shift(mean_wrist_rotation(&h, task)?, mean_wrist_rotation(&r, task)?)
+        }
         _ => Quat::IDENTITY,
     };
     let mut all = Samples::default();
@@ -279,7 +284,7 @@ pub fn train_policy(
     let first = main.dataset.spec();
     let latent_dim = main.latents.map_or(0, |(l, _)| l.dim);
     let dims = ActDims {
-        proprio: fingers.len() * 3 + 3,
+        proprio: proprio_dim(task, fingers.len()),
         fingers: if latent_dim > 0 { fingers.len() } else { 0 },
         latent: latent_dim,
         action: first.action_dim(),
@@ -295,8 +300,12 @@ pub fn train_policy(
     }
     norm.action.apply_in_place(&mut all.actions);
 
-    let robot_encoder =
-        inputs.robot.and_then(|r| r.latents).and_then(|(l, _)| l.metadata.get("encoder")).map(PathBuf::from);
+    let robot_encoder = inputs
+        .robot
+        .and_then(|r| r.latents)
+        .and_then(|(l, _)| l.metadata.get("encoder"))
+        .map(PathBuf::from)
+        .or_else(|| inputs.robot_encoder.filter(|_| latent_dim > 0).map(Path::to_path_buf));
     let spec = PolicySpec {
         task,
         variant,
@@ -392,7 +401,8 @@ impl Policy {
     }
 
     /// The chunk of `C` actions `(C, A)` row-major for one observation: `proprio`
-    /// `[P]` (the policy's fingertip positions, wrist rotation vector) and, for
+    /// `[P]` (the policy's fingertip positions, the wrist rotation vector for wrist
+    /// tasks) and, for
     /// tactile policies, their latents `[F * d]`.
     pub fn act(&self, proprio: &[f32], tactile: Option<&[f32]>) -> Vec<f32> {
         let p = self.norm.proprio.apply(proprio);

@@ -111,7 +111,9 @@ impl<'a> PolicyRunner<'a> {
         for &k in &self.slots {
             self.proprio.extend_from_slice(&frame.fingertip_pos[3 * k..3 * k + 3]);
         }
-        self.proprio.extend_from_slice(&frame.wrist_pose[3..6]);
+        if self.policy.spec.task.has_wrist() {
+            self.proprio.extend_from_slice(&frame.wrist_pose[3..6]);
+        }
         Ok(())
     }
 

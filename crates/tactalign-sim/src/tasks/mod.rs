@@ -195,6 +195,12 @@ impl Task {
         }
     }
 
+    /// Whether the task is learned from human demonstrations alone, with zero robot
+    /// data (the light bulb, paper Table 3).
+    pub fn human_only(self) -> bool {
+        self == Task::LightBulb
+    }
+
     /// Whether the action and the policy's proprioception carry the wrist (the
     /// light bulb's wrist stays still; paper App. "H2R Policy -- Lightbulb Screwing").
     pub fn has_wrist(self) -> bool {
