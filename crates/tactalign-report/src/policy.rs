@@ -145,7 +145,8 @@ fn object_mean(objects: Option<&BTreeMap<String, ObjectResult>>) -> f64 {
 }
 
 fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
-    let variants: Vec<Variant> = Variant::ALL.into_iter().filter(|v| report.averages.contains_key(v)).collect();
+    let variants: Vec<Variant> =
+        Variant::ALL.into_iter().filter(|v| report.tasks.values().any(|t| t.contains_key(v))).collect();
     let with_reference = !report.reference.is_empty();
     let header = |first: &str| {
         let mut names: Vec<&str> = variants.iter().map(|v| v.label()).collect();
@@ -166,8 +167,10 @@ fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
         "Success rate over rollouts per object (robot hand, skin sensor model, the task's control rate and \
          actions per chunk), averaged over the objects of each category (layout of the paper's Tables 1-2).\n"
     );
-    s.push_str(&header("task / objects"));
     let cotrain: Vec<_> = report.cotrain_tasks().collect();
+    if !cotrain.is_empty() {
+        s.push_str(&header("task / objects"));
+    }
     for &(task, by_variant) in &cotrain {
         for category in ObjectCategory::ALL {
             let mut cells: Vec<String> = variants.iter().map(|v| category_rate(by_variant.get(v), category)).collect();
@@ -190,7 +193,8 @@ fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
         let _ = writeln!(s, "| **{task} / average over objects** | {} |", cells.join(" | "));
     }
     if cotrain.len() > 1 {
-        let mut cells: Vec<String> = variants.iter().map(|v| pct(report.averages[v].success_rate)).collect();
+        let mut cells: Vec<String> =
+            variants.iter().map(|v| report.averages.get(v).map_or("–".into(), |a| pct(a.success_rate))).collect();
         if with_reference {
             let rs: Vec<f64> = (report.reference.iter())
                 .filter(|(task, _)| !is_human_only(task))
@@ -258,6 +262,44 @@ fn light_bulb_table(s: &mut String, report: &PolicyReport) {
     }
 }
 
+/// The object over time: height and rotation angle; for the light bulb, how far it
+/// has turned in (the rotation about -z, unwrapped) against its seat.
+fn object_panel(task: Task, r: &Rollout, title: String) -> TimePanel {
+    let poses = &r.trace.object_pose;
+    let lines = if task == Task::LightBulb {
+        let tau = std::f32::consts::TAU;
+        let mut turned = Vec::with_capacity(poses.len());
+        let mut last: Option<(f32, f32)> = None;
+        for p in poses {
+            // Turning in is clockwise seen from above: the rotation vector's -z.
+            let angle = -p[5];
+            let unwrapped = match last {
+                Some((prev, acc)) => acc + (angle - prev + tau / 2.0).rem_euclid(tau) - tau / 2.0,
+                None => angle,
+            };
+            last = Some((angle, unwrapped));
+            turned.push(unwrapped / tau);
+        }
+        let seat = vec![tactalign_sim::tasks::light_bulb::SEAT_TURN_RAD / tau; poses.len()];
+        vec![("turned in [turns]".into(), turned, ROBOT), ("seated".into(), seat, THIRD)]
+    } else {
+        let angle = |p: &[f32; 6]| (p[3] * p[3] + p[4] * p[4] + p[5] * p[5]).sqrt();
+        vec![
+            ("height z [m]".into(), poses.iter().map(|p| p[2]).collect(), ROBOT),
+            ("rotation angle [rad]".into(), poses.iter().map(angle).collect(), HUMAN),
+        ]
+    };
+    let y_label = if task == Task::LightBulb { "turns" } else { "z [m] / tilt [rad]" };
+    TimePanel {
+        title,
+        x_label: "time [s]".into(),
+        y_label: y_label.into(),
+        t: r.trace.t_s.clone(),
+        lines,
+        shaded: Vec::new(),
+    }
+}
+
 fn rollout_plot(path: &Path, eval: &PolicyEvaluation, r: &Rollout) -> Result<(), ReportError> {
     let t = &r.trace.t_s;
     let col = |f: &dyn Fn(usize) -> f32| (0..t.len()).map(f).collect::<Vec<f32>>();
@@ -277,24 +319,7 @@ fn rollout_plot(path: &Path, eval: &PolicyEvaluation, r: &Rollout) -> Result<(),
                 .collect(),
             shaded: Vec::new(),
         },
-        TimePanel {
-            title: title("object"),
-            x_label: "time [s]".into(),
-            y_label: "z [m] / tilt [rad]".into(),
-            t: t.clone(),
-            lines: vec![
-                ("height z [m]".into(), col(&|i| r.trace.object_pose[i][2]), ROBOT),
-                (
-                    "rotation angle [rad]".into(),
-                    col(&|i| {
-                        let p = r.trace.object_pose[i];
-                        (p[3] * p[3] + p[4] * p[4] + p[5] * p[5]).sqrt()
-                    }),
-                    HUMAN,
-                ),
-            ],
-            shaded: Vec::new(),
-        },
+        object_panel(eval.task, r, title("object")),
         TimePanel {
             title: title("skin (baseline removed)"),
             x_label: "time [s]".into(),
