@@ -18,6 +18,7 @@ use tactalign_models::Backend;
 use tactalign_models::align::flow::Flow;
 use tactalign_models::align::pairs::{AlignmentRecordings, load_pairs, pairs_config, save_pairs};
 use tactalign_models::eval::alignment::{Sensitivity, SensitivityRow, evaluate_alignment};
+use tactalign_report::alignment::paper;
 use tactalign_sim::synth::Preset;
 
 use crate::{RunArgs, device, read_latents, train_flow_command};
@@ -38,10 +39,10 @@ pub struct SensitivityArgs {
     #[arg(long)]
     robot_latents: PathBuf,
     /// Values of lambda, comma-separated (the paper's by default), at delta 2.0.
-    #[arg(long, value_delimiter = ',', default_values_t = [0.8, 0.9, 1.0, 1.1, 1.2])]
+    #[arg(long, value_delimiter = ',', default_values_t = paper::LAMBDA.map(|(lambda, _)| lambda))]
     lambda: Vec<f64>,
     /// Values of delta, comma-separated (the paper's by default), at lambda 1.0.
-    #[arg(long, value_delimiter = ',', default_values_t = [1.5, 2.0, 2.5, 3.0, 3.5])]
+    #[arg(long, value_delimiter = ',', default_values_t = paper::DELTA.map(|(delta, _)| delta))]
     delta: Vec<f64>,
     /// Directory for the pairs files and flow runs.
     #[arg(long)]

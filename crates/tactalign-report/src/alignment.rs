@@ -15,7 +15,7 @@ use crate::{ReportError, write_json};
 
 /// The paper's figures (TactAlign, Sec. "Tactile Alignment" and App.), for the
 /// Markdown beside ours.
-mod paper {
+pub mod paper {
     /// EMD on the 2-D UMAP embedding before and after alignment, and the reduction.
     pub const EMD_2D: [f64; 3] = [0.091, 0.020, 0.78];
     /// Reduction of the H->R force error by alignment (Fx, Fy, Fz).

@@ -162,13 +162,13 @@ fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
         if rs.is_empty() { "–".into() } else { pct(rs.iter().sum::<f64>() / rs.len() as f64) }
     };
     let mut s = String::from("# Policies: closed-loop success in the benchmark\n\n");
-    let _ = writeln!(
-        s,
-        "Success rate over rollouts per object (robot hand, skin sensor model, the task's control rate and \
-         actions per chunk), averaged over the objects of each category (layout of the paper's Tables 1-2).\n"
-    );
     let cotrain: Vec<_> = report.cotrain_tasks().collect();
     if !cotrain.is_empty() {
+        let _ = writeln!(
+            s,
+            "Success rate over rollouts per object (robot hand, skin sensor model, the task's control rate and \
+             actions per chunk), averaged over the objects of each category (layout of the paper's Tables 1-2).\n"
+        );
         s.push_str(&header("task / objects"));
     }
     for &(task, by_variant) in &cotrain {
@@ -243,13 +243,18 @@ fn light_bulb_table(s: &mut String, report: &PolicyReport) {
         let _ = writeln!(
             s,
             "## {task}: human demonstrations only, zero robot data (paper Table 3)\n\n\
+             Success rate over the rollouts (robot hand, skin sensor model, 30 Hz, 12 actions per chunk).\n\n\
              | | {} |\n|---|{}",
             PAPER_LIGHT_BULB.map(|(v, _)| v.label()).join(" | "),
             "---:|".repeat(PAPER_LIGHT_BULB.len())
         );
+        let policies = report.policies.get(task);
         let ours: Vec<String> = PAPER_LIGHT_BULB
             .iter()
-            .map(|(v, _)| by_variant.get(v).map_or("–".into(), |o| pct(object_mean(Some(o)))))
+            .map(|(v, _)| {
+                let per_policy = policies.and_then(|p| p.get(v)).map_or(&[][..], Vec::as_slice);
+                by_variant.get(v).map_or("–".into(), |o| average_cell(object_mean(Some(o)), per_policy))
+            })
             .collect();
         let paper: Vec<String> = PAPER_LIGHT_BULB.iter().map(|&(_, r)| pct(r)).collect();
         let _ = writeln!(s, "| success rate (ours) | {} |", ours.join(" | "));
@@ -267,21 +272,19 @@ fn light_bulb_table(s: &mut String, report: &PolicyReport) {
 fn object_panel(task: Task, r: &Rollout, title: String) -> TimePanel {
     let poses = &r.trace.object_pose;
     let lines = if task == Task::LightBulb {
+        use tactalign_sim::tasks::light_bulb::{SEAT_TURN_RAD, wrap, yaw_of};
         let tau = std::f32::consts::TAU;
+        // Turning in is clockwise seen from above (about -z), counted as the scene does.
         let mut turned = Vec::with_capacity(poses.len());
-        let mut last: Option<(f32, f32)> = None;
+        let (mut last, mut sum) = (poses.first().map_or(0.0, yaw_of), 0.0);
         for p in poses {
-            // Turning in is clockwise seen from above: the rotation vector's -z.
-            let angle = -p[5];
-            let unwrapped = match last {
-                Some((prev, acc)) => acc + (angle - prev + tau / 2.0).rem_euclid(tau) - tau / 2.0,
-                None => angle,
-            };
-            last = Some((angle, unwrapped));
-            turned.push(unwrapped / tau);
+            let yaw = yaw_of(p);
+            sum -= wrap(yaw - last);
+            last = yaw;
+            turned.push(sum / tau);
         }
-        let seat = vec![tactalign_sim::tasks::light_bulb::SEAT_TURN_RAD / tau; poses.len()];
-        vec![("turned in [turns]".into(), turned, ROBOT), ("seated".into(), seat, THIRD)]
+        let seat = vec![SEAT_TURN_RAD / tau; poses.len()];
+        vec![("seated".into(), seat, THIRD), ("turned in [turns]".into(), turned, ROBOT)]
     } else {
         let angle = |p: &[f32; 6]| (p[3] * p[3] + p[4] * p[4] + p[5] * p[5]).sqrt();
         vec![

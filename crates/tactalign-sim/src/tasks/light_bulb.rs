@@ -128,7 +128,14 @@ fn yaw(rotation: Rotation) -> f32 {
     x.y.atan2(x.x)
 }
 
-fn wrap(angle: f32) -> f32 {
+/// The bulb's rotation about the vertical in an object pose (position, rotation
+/// vector; [`Scene::object_pose`]), radians in [-pi, pi).
+pub fn yaw_of(pose: &[f32; 6]) -> f32 {
+    yaw(Rotation::from_scaled_axis(Vector::new(pose[3], pose[4], pose[5])))
+}
+
+/// `angle` wrapped into [-pi, pi).
+pub fn wrap(angle: f32) -> f32 {
     let tau = 2.0 * std::f32::consts::PI;
     (angle + std::f32::consts::PI).rem_euclid(tau) - std::f32::consts::PI
 }
