@@ -742,9 +742,11 @@ fn find_cotrain(dir: &Path, task: Task, embodiment: Embodiment) -> anyhow::Resul
 
 /// The `cotrain` recording of `task` by `embodiment` in a benchmark directory.
 fn cotrain_recording(dir: &Path, task: Task, embodiment: Embodiment) -> anyhow::Result<PathBuf> {
-    find_cotrain(dir, task, embodiment)?.with_context(|| {
-        format!("{} lists no {task} co-training recording of the {embodiment}", dir.join(MANIFEST).display())
-    })
+    find_cotrain(dir, task, embodiment)?.with_context(|| no_cotrain(dir, task, embodiment))
+}
+
+fn no_cotrain(dir: &Path, task: Task, embodiment: Embodiment) -> String {
+    format!("{} lists no {task} co-training recording of the {embodiment}", dir.join(MANIFEST).display())
 }
 
 fn train_policy_command(
@@ -779,23 +781,26 @@ fn train_policy_command(
     };
     // A task may have human demonstrations only (the light bulb): then no robot
     // recording, and tactile policies name the robot encoder themselves.
-    let robot = if variant.uses_human() && find_cotrain(data, task, Embodiment::Robot)?.is_none() {
-        if robot_latents.is_some() {
-            eprintln!("note: ignoring --robot-latents: {} has no robot {task} demonstrations", data.display());
+    let robot = match find_cotrain(data, task, Embodiment::Robot)? {
+        None if variant.uses_human() => {
+            if robot_latents.is_some() {
+                eprintln!("note: ignoring --robot-latents: {} has no robot {task} demonstrations", data.display());
+            }
+            if variant.uses_tactile() && robot_encoder.is_none() {
+                anyhow::bail!(
+                    "{} has no robot {task} demonstrations: the {variant} variant needs --robot-encoder \
+                     (the encoder rollouts encode the skin with)",
+                    data.join(MANIFEST).display()
+                );
+            }
+            None
         }
-        if variant.uses_tactile() && robot_encoder.is_none() {
-            anyhow::bail!(
-                "{} has no robot {task} demonstrations: the {variant} variant needs --robot-encoder \
-                 (the encoder rollouts encode the skin with)",
-                data.join(MANIFEST).display()
-            );
+        found => {
+            let path = found.with_context(|| no_cotrain(data, task, Embodiment::Robot))?;
+            let dataset = read_dataset(&path).with_context(|| format!("cannot read dataset {}", path.display()))?;
+            let what = "`tactalign encode` of the robot co-training recording";
+            Some((path, dataset, flag(&robot_latents, "robot-latents", what)?))
         }
-        None
-    } else {
-        let path = cotrain_recording(data, task, Embodiment::Robot)?;
-        let dataset = read_dataset(&path).with_context(|| format!("cannot read dataset {}", path.display()))?;
-        let what = "`tactalign encode` of the robot co-training recording";
-        Some((path, dataset, flag(&robot_latents, "robot-latents", what)?))
     };
     let human = if variant.uses_human() {
         let path = cotrain_recording(data, task, Embodiment::Human)?;

@@ -17,7 +17,7 @@ use std::time::Instant;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use tactalign_data::pairs::{Groups, PairConfig, Transition, pseudo_pairs};
+use tactalign_data::pairs::{Groups, PairConfig, Transition, direction, pseudo_pairs};
 use tactalign_data::preprocess::WindowIndex;
 
 const GROUPS: usize = 40;
@@ -25,11 +25,6 @@ const GROUPS: usize = 40;
 fn median(mut secs: Vec<f64>) -> f64 {
     secs.sort_by(f64::total_cmp);
     secs[secs.len() / 2]
-}
-
-fn unit(d: [f64; 3]) -> [f64; 3] {
-    let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-    if n > 1e-12 { d.map(|v| v / n) } else { [0.0; 3] }
 }
 
 /// One demonstration of `frames` frames in group `group`: its transitions.
@@ -57,14 +52,9 @@ fn demonstration(rng: &mut ChaCha8Rng, group: usize, episode: u32, frames: usize
     let (mut pose, mut contact_now) = pose_at(0, rng);
     for i in 0..frames - 1 {
         let (next, next_contact) = pose_at(i + 1, rng);
-        let dp = unit([0, 1, 2].map(|a| next[a] - pose[a]));
-        let d_obj: Vec<f64> = (3..9).map(|a| next[a] - pose[a]).collect();
-        let n_obj = d_obj.iter().map(|v| v * v).sum::<f64>().sqrt();
         let mut motion = [0.0; 9];
-        motion[..3].copy_from_slice(&dp);
-        for a in 0..6 {
-            motion[3 + a] = if n_obj > 1e-12 { d_obj[a] / n_obj } else { 0.0 };
-        }
+        motion[..3].copy_from_slice(&direction([0, 1, 2].map(|a| next[a] - pose[a])));
+        motion[3..].copy_from_slice(&direction([3, 4, 5, 6, 7, 8].map(|a| next[a] - pose[a])));
         let finger = (group % 4) as u8;
         out.push(Transition {
             at: WindowIndex { episode, frame: i as u32, finger },

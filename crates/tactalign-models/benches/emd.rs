@@ -1,6 +1,6 @@
 //! Exact EMD (W1, Euclidean, uniform weights) between two random point sets of
 //! 2,000 points, in the latent dimension (128) and on a 2-D embedding: the cost
-//! matrix and the assignment (`lapjv`), one thread. Run with
+//! matrix and the network simplex, one thread. Run with
 //! `cargo bench -p tactalign-models --bench emd`; `bench/emd_pot.py` times POT's
 //! `ot.emd2` on the same shapes.
 

@@ -1,5 +1,5 @@
-//! Exact EMD against POT 0.9.6 `ot.emd2` with `metric='euclidean'`
-//! (`scripts/make_emd_fixture.py` writes the fixture).
+//! Exact EMD against POT 0.9.7 `ot.emd2` with `metric='euclidean'`, on sets of
+//! equal and of unequal sizes (`scripts/make_emd_fixture.py` writes the fixture).
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 

@@ -123,6 +123,17 @@ pub fn fingertip_frame(position: Vector) -> Rotation {
     Rotation::from_mat3(&Mat3::from_cols(down, inward.cross(down), inward))
 }
 
+/// Every fingertip at its position, in its [`fingertip_frame`]; the wrist stays put.
+fn fingertips_at(positions: impl Iterator<Item = Vector>) -> Command {
+    Command::Fingertips { wrist: WRIST, tips: positions.map(|p| (p, fingertip_frame(p))).collect() }
+}
+
+/// `p` moved `step` metres along its radius from the vertical through `centre`
+/// (negative: inwards).
+fn radially(p: Vector, centre: Vector, step: f32) -> Vector {
+    p + Vector::new(p.x - centre.x, p.y - centre.y, 0.0).normalize_or(Vector::X) * step
+}
+
 fn yaw(rotation: Rotation) -> f32 {
     let x = rotation * Vector::X;
     x.y.atan2(x.x)
@@ -214,20 +225,6 @@ impl LightBulb {
         }
     }
 
-    fn command_now(&self) -> Command {
-        let tips = self.expert.targets.iter().map(|&p| (p, fingertip_frame(p))).collect();
-        Command::Fingertips { wrist: WRIST, tips }
-    }
-
-    /// Moves every target `step` metres along its radius from the seen centre
-    /// (negative: inwards).
-    fn move_radially(targets: &mut [Vector], centre: Vector, step: f32) {
-        for p in targets {
-            let out = Vector::new(p.x - centre.x, p.y - centre.y, 0.0).normalize_or(Vector::X);
-            *p += out * step;
-        }
-    }
-
     /// Turns every target by `angle` about the vertical through `centre`.
     fn turn(targets: &mut [Vector], centre: Vector, angle: f32) {
         let r = Rotation::from_rotation_z(angle);
@@ -255,7 +252,7 @@ impl LightBulb {
                     }
                     let stop = e.stop_radius[k].unwrap_or(0.0);
                     let step = (e.close_speed * dt).min((r - stop).max(0.0));
-                    Self::move_radially(&mut e.targets[k..=k], e.centre, -step);
+                    e.targets[k] = radially(e.targets[k], e.centre, -step);
                     all &= e.stop_radius[k].is_some() && r - step <= stop + 1e-5;
                 }
                 if all {
@@ -279,7 +276,7 @@ impl LightBulb {
                 };
             }
             Phase::Open => {
-                Self::move_radially(&mut e.targets, e.centre, e.close_speed * 1.5 * dt);
+                e.targets.iter_mut().for_each(|p| *p = radially(*p, e.centre, e.close_speed * 1.5 * dt));
                 if e.targets.iter().all(|&p| radius(p) >= open_radius) {
                     e.phase = Phase::Return(e.twist_rad);
                 }
@@ -299,11 +296,11 @@ impl LightBulb {
                     return None;
                 }
                 if e.targets.iter().any(|&p| radius(p) < open_radius) {
-                    Self::move_radially(&mut e.targets, e.centre, e.close_speed * 1.5 * dt);
+                    e.targets.iter_mut().for_each(|p| *p = radially(*p, e.centre, e.close_speed * 1.5 * dt));
                 }
             }
         }
-        Some(self.command_now())
+        Some(fingertips_at(self.expert.targets.iter().copied()))
     }
 
     fn success_now(&self) -> bool {
@@ -352,14 +349,7 @@ impl Scene for LightBulb {
 
     /// Every fingertip's `[x, y, z]`; the frames follow from the positions.
     fn command(&self, action: &[f32]) -> Command {
-        let tips = action
-            .chunks_exact(3)
-            .map(|p| {
-                let p = Vector::new(p[0], p[1], p[2]);
-                (p, fingertip_frame(p))
-            })
-            .collect();
-        Command::Fingertips { wrist: WRIST, tips }
+        fingertips_at(action.chunks_exact(3).map(|p| Vector::new(p[0], p[1], p[2])))
     }
 
     fn time_limit_s(&self) -> f64 {
