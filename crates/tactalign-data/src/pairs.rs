@@ -24,14 +24,12 @@
 //! candidates are re-ranked exactly by `S`. Because `S >= |f^h - f^r|` (a sum of
 //! the norms of four blocks is at least the norm of their concatenation), a robot
 //! transition with `S <= b` lies within Euclidean distance `b` of the query. So
-//! the search takes the `k` Euclidean-nearest transitions (`k = 4 N` first) and
-//! ranks them by `S`; if all of the `N` best have `S < delta`, the `N`-th is such
-//! a bound `b` (else `b = delta`). When the `k`-th Euclidean distance exceeds `b`,
-//! no transition outside the `k` can beat or tie them; otherwise `k` grows, and
-//! past a few growths every transition within distance `b` is re-ranked. Either
-//! way it never misses a true neighbour. (Over the 9-D pose alone the bound is
-//! much looser: where a fingertip is held still, thousands of transitions share
-//! its pose and differ only in motion.)
+//! the search takes the `N` Euclidean-nearest transitions; if all `N` have
+//! `S < delta`, the `N`-th best of them is such a bound `b` (else `b = delta`),
+//! and it re-ranks every transition within distance `b`: none outside can beat
+//! them, so it never misses a true neighbour. (Over the 9-D pose alone the bound is much looser: where a fingertip
+//! is held still, thousands of transitions share its pose and differ only in
+//! motion.)
 
 use std::collections::BTreeMap;
 use std::num::NonZero;
@@ -214,13 +212,6 @@ fn features(t: &Transition) -> [f64; 18] {
 
 /// The `n` robot transitions nearest to `query` under `S` with `S < delta`,
 /// nearest first (see the module docs for why the search is exact).
-///
-/// The search grows a Euclidean neighbourhood: it takes the `k` Euclidean-nearest
-/// transitions and ranks them by `S`; every transition outside them lies at
-/// Euclidean distance at least `e_k` (the `k`-th distance), so has `S >= e_k`, and
-/// if `e_k` exceeds the `n`-th best `S` found (or `delta`) none can beat or tie
-/// them. Otherwise `k` grows; past [`GROWTHS`] it re-ranks every transition
-/// within the bound instead (the module docs' radius search).
 fn nearest(
     tree: &ImmutableKdTree<f64, 18>,
     robot: &[Transition],
@@ -228,6 +219,7 @@ fn nearest(
     n: usize,
     delta: f64,
 ) -> Vec<(f64, usize)> {
+    let Some(k) = NonZero::new(n.min(robot.len())) else { return Vec::new() };
     let f = features(query);
     let ranked = |items: &mut dyn Iterator<Item = usize>| {
         let mut best: Vec<(f64, usize)> =
@@ -236,29 +228,14 @@ fn nearest(
         best.truncate(n);
         best
     };
-    let bound_of = |best: &[(f64, usize)]| if best.len() == n { best[n - 1].0 } else { delta };
-    // A hair past `bound` so that rounding cannot drop a tie at `S = bound`.
-    let widened = |bound: f64| bound * (1.0 + 1e-9) + 1e-12;
-    let mut k = n;
-    let mut best = Vec::new();
-    for _ in 0..=GROWTHS {
-        k = (k * 4).min(robot.len());
-        let Some(count) = NonZero::new(k) else { return Vec::new() };
-        let found = tree.query(&f).nearest_n::<SquaredEuclidean<f64>>(count).execute();
-        best = ranked(&mut found.iter().map(|r| r.item as usize));
-        let e_k = found.iter().map(|r| r.distance).fold(0.0, f64::max).sqrt();
-        if k == robot.len() || e_k > widened(bound_of(&best)) {
-            return best;
-        }
-    }
-    let radius = widened(bound_of(&best)).powi(2);
+    let seed =
+        ranked(&mut tree.query(&f).nearest_n::<SquaredEuclidean<f64>>(k).execute().iter().map(|r| r.item as usize));
+    let bound = if seed.len() == n { seed[n - 1].0 } else { delta };
+    // A hair wider than `bound` so that rounding cannot drop a tie at `S = bound`.
+    let radius = bound * bound * (1.0 + 1e-9) + 1e-12;
     let within = tree.query(&f).within::<SquaredEuclidean<f64>>(radius).unsorted().execute();
     ranked(&mut within.iter().map(|r| r.item as usize))
 }
-
-/// How often [`nearest`] grows its neighbourhood (4x each time, from `4 N`)
-/// before it falls back to a radius search.
-const GROWTHS: usize = 2;
 
 /// Pseudo-pairs between the human and robot transition groups.
 pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<Pairs> {

@@ -35,7 +35,9 @@ pub fn emd(a: &[f32], b: &[f32], dim: usize) -> Result<f64> {
     let (n, m) = (a.len() / dim, b.len() / dim);
     let mut cost = Vec::with_capacity(n * m);
     for p in a.chunks_exact(dim) {
-        cost.extend(b.chunks_exact(dim).map(|q| p.iter().zip(q).map(|(x, y)| f64::from(x - y).powi(2)).sum::<f64>().sqrt()));
+        cost.extend(
+            b.chunks_exact(dim).map(|q| p.iter().zip(q).map(|(x, y)| f64::from(x - y).powi(2)).sum::<f64>().sqrt()),
+        );
     }
     Transport::new(n, m, cost).solve()
 }
@@ -125,7 +127,11 @@ impl Transport {
         for w in 0..root {
             if self.pred[w] == ARTIFICIAL {
                 if self.flow[w] > 0 {
-                    return Err(ModelError::config("emd", self.flow[w], "the network simplex left flow on an artificial arc"));
+                    return Err(ModelError::config(
+                        "emd",
+                        self.flow[w],
+                        "the network simplex left flow on an artificial arc",
+                    ));
                 }
             } else {
                 total += self.flow[w] as f64 * self.cost[self.pred[w]];
