@@ -24,6 +24,7 @@ use tactalign_models::encoder::{Encoder, EncoderConfig, resume_spec, train_encod
 use tactalign_models::eval::alignment::{
     AlignmentReport, ForceSet, Oracle, OracleForce, euler_steps_sweep, evaluate_alignment, force_transfer,
 };
+use tactalign_models::eval::embedding::Method;
 use tactalign_models::eval::encoder::{EncoderEvalConfig, evaluate_encoder};
 use tactalign_models::eval::policy::{ObjectResult, evaluate_expert, evaluate_policy};
 use tactalign_models::latents::Latents;
@@ -310,6 +311,10 @@ enum Command {
         /// Seeded subsamples averaged (and seeded force-probe runs).
         #[arg(long, default_value_t = 5)]
         seeds: usize,
+        /// The 2-D embedding of the plots and of the 2-D EMD: `umap` (as the
+        /// paper) or `pca`.
+        #[arg(long, default_value_t = Method::Umap)]
+        embedding: Method,
         /// The force probe across embodiments (all four or none).
         #[command(flatten)]
         force: ForceArgs,
@@ -629,7 +634,7 @@ fn eval_alignment_command(
     (flow, oracle_flow): (&Path, Option<&Path>),
     [human, robot, pairs_path]: [&Path; 3],
     report: &Path,
-    (samples, seeds): (usize, usize),
+    (samples, seeds, embedding): (usize, usize, Method),
     force: Option<([&Path; 4], Preset)>,
     backend: Backend,
 ) -> anyhow::Result<()> {
@@ -640,13 +645,14 @@ fn eval_alignment_command(
     let oracle = oracle_flow.map(load_flow).transpose()?;
     let (h, r) = (read_latents(human)?, read_latents(robot)?);
     let pairs = load_pairs(pairs_path).with_context(|| format!("cannot read pairs {}", pairs_path.display()))?;
-    let (mut result, embedded) = evaluate_alignment(&h, &r, &pairs, &model, samples, seeds)?;
+    let (mut result, embedded) = evaluate_alignment(&h, &r, &pairs, &model, samples, seeds, embedding)?;
     let steps = model.spec.flow.euler_steps;
     let mut sweep: Vec<usize> = [1, 2, 4, 8, 16].into_iter().filter(|&k| k < steps).collect();
     sweep.push(steps);
     result.euler_steps = euler_steps_sweep(&model, &h, &r, &result, &sweep)?;
     if let Some(o) = &oracle {
-        let (o_result, _) = evaluate_alignment(&h, &r, &Pairs::default(), o, samples, seeds)?;
+        // Only its latent-space figures are reported: the cheap, repeatable 2-D embedding.
+        let (o_result, _) = evaluate_alignment(&h, &r, &Pairs::default(), o, samples, seeds, Method::Pca)?;
         result.oracle = Some(Oracle {
             n_pairs: o.spec.n_pairs,
             emd_after: o_result.emd_after,
@@ -1016,6 +1022,7 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             report,
             samples,
             seeds,
+            embedding,
             force,
             probe_preset,
             oracle_flow,
@@ -1024,7 +1031,7 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             let inputs = [human_latents.as_path(), &robot_latents, &pairs];
             let flows = (flow.as_path(), oracle_flow.as_deref());
             let force = force.paths().map(|f| (f, probe_preset));
-            eval_alignment_command(w, flows, inputs, &report, (samples, seeds), force, device)
+            eval_alignment_command(w, flows, inputs, &report, (samples, seeds, embedding), force, device)
         }
         Command::Sensitivity(args) => sensitivity::sensitivity_command(w, &args),
         Command::TrainPolicy { data, task, variant, robot_latents, robot_encoder, human_latents, fingers, run } => {

@@ -18,6 +18,7 @@ use tactalign_models::Backend;
 use tactalign_models::align::flow::Flow;
 use tactalign_models::align::pairs::{AlignmentRecordings, load_pairs, pairs_config, save_pairs};
 use tactalign_models::eval::alignment::{Sensitivity, SensitivityRow, evaluate_alignment};
+use tactalign_models::eval::embedding::Method;
 use tactalign_report::alignment::paper;
 use tactalign_sim::synth::Preset;
 
@@ -62,6 +63,9 @@ pub struct SensitivityArgs {
     /// Seeded subsamples averaged.
     #[arg(long, default_value_t = 5)]
     seeds: usize,
+    /// The 2-D embedding of the 2-D reduction: `umap` (as the paper) or `pca`.
+    #[arg(long, default_value_t = Method::Umap)]
+    embedding: Method,
     /// `cpu` or `cuda`.
     #[arg(long, default_value = "cpu")]
     device: Backend,
@@ -146,7 +150,7 @@ pub fn sensitivity_command(w: &mut impl Write, args: &SensitivityArgs) -> anyhow
             file.display()
         );
         flow_steps = Some(steps);
-        let (report, _) = evaluate_alignment(&h, &r, &pairs, &flow, args.samples, args.seeds)
+        let (report, _) = evaluate_alignment(&h, &r, &pairs, &flow, args.samples, args.seeds, args.embedding)
             .with_context(|| format!("cannot evaluate the flow {}", flow_dir.display()))?;
         let row = SensitivityRow::new(cfg.lambda, cfg.delta, &report);
         writeln!(

@@ -9,6 +9,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use tactalign_models::eval::alignment::{AlignmentReport, Embedded, ForceLatents, Sensitivity, SensitivityRow};
+use tactalign_models::eval::embedding::Method;
 
 use crate::plot::{Colors, HUMAN, ROBOT, ScatterLayer, ScatterPanel, THIRD, scatter};
 use crate::{ReportError, write_json};
@@ -28,7 +29,7 @@ pub mod paper {
 
 /// What the plots draw besides the report's numbers.
 pub struct AlignmentPlots<'a> {
-    /// The embedding and the first subsample in it.
+    /// The first subsample and how to embed it.
     pub embedded: &'a Embedded,
     /// The glove subsample along the flow: `(time, (n, d) latents)` per snapshot.
     pub path: &'a [(f32, Vec<f32>)],
@@ -52,49 +53,81 @@ fn normalised(force: &[f32], reference: &[f32]) -> Vec<f32> {
     force.iter().map(|f| (f / scale).clamp(0.0, 1.0)).collect()
 }
 
+/// At most this many points of each force-plate set go into the force panels
+/// (the embedding's neighbour search is quadratic in all the points it embeds).
+const FORCE_POINTS: usize = 1000;
+
+/// Every `ceil(n / FORCE_POINTS)`-th row of `(n, d)` latents and of their `(n,)` forces.
+fn thinned(latents: &[f32], force: &[f32]) -> (Vec<f32>, Vec<f32>) {
+    let (n, d) = (force.len(), latents.len() / force.len().max(1));
+    let stride = n.div_ceil(FORCE_POINTS).max(1);
+    let rows = (0..n).step_by(stride);
+    (rows.clone().flat_map(|i| latents[i * d..(i + 1) * d].iter().copied()).collect(), rows.map(|i| force[i]).collect())
+}
+
 fn draw(dir: &Path, plots: &AlignmentPlots<'_>) -> Result<Vec<String>, ReportError> {
     let e = plots.embedded;
+    let std = |raw: &[f32]| e.standardizer.apply(raw);
+    // The force-plate sets (robot, glove, aligned glove) embedded with the first
+    // subsample, so that every panel shares one map.
+    let force = plots.force.map(|f| {
+        let (robot, robot_force) = thinned(&f.robot, &f.robot_force);
+        let (human, human_force) = thinned(&f.human, &f.human_force);
+        let (aligned, _) = thinned(&f.aligned, &f.human_force);
+        ([std(&robot), std(&human), std(&aligned)], [robot_force, human_force], f)
+    });
+    let mut sets = vec![e.human.as_slice(), &e.robot, &e.aligned];
+    if let Some((latents, ..)) = &force {
+        sets.extend(latents.iter().map(Vec::as_slice));
+    }
+    let flat = e.embed(&sets);
     let mut panels = vec![
         ScatterPanel {
             title: "before: H and R".into(),
-            layers: vec![one(&e.robot, ROBOT, "R"), one(&e.human, HUMAN, "H")],
+            layers: vec![one(&flat[1], ROBOT, "R"), one(&flat[0], HUMAN, "H")],
         },
         ScatterPanel {
             title: "after: g(H) and R".into(),
-            layers: vec![one(&e.robot, ROBOT, "R"), one(&e.aligned, THIRD, "g(H)")],
+            layers: vec![one(&flat[1], ROBOT, "R"), one(&flat[2], THIRD, "g(H)")],
         },
         ScatterPanel {
             title: "all three".into(),
-            layers: vec![one(&e.human, HUMAN, "H"), one(&e.robot, ROBOT, "R"), one(&e.aligned, THIRD, "g(H)")],
+            layers: vec![one(&flat[0], HUMAN, "H"), one(&flat[1], ROBOT, "R"), one(&flat[2], THIRD, "g(H)")],
         },
     ];
-    if let Some(f) = plots.force {
-        let viridis = |latents: &[f32], force: &[f32], reference: &[f32]| ScatterLayer {
-            points: points(&e.project(latents)),
+    if let Some((_, [robot_force, human_force], f)) = &force {
+        let viridis = |flat: &[f32], force: &[f32], reference: &[f32]| ScatterLayer {
+            points: points(flat),
             colors: Colors::Viridis(normalised(force, reference)),
         };
         panels.extend([
             ScatterPanel {
                 title: "force-plate R, by |F| / p99".into(),
-                layers: vec![viridis(&f.robot, &f.robot_force, &f.robot_force)],
+                layers: vec![viridis(&flat[3], robot_force, &f.robot_force)],
             },
             ScatterPanel {
                 title: "force-plate H, by |F| / p99".into(),
-                layers: vec![viridis(&f.human, &f.human_force, &f.human_force)],
+                layers: vec![viridis(&flat[4], human_force, &f.human_force)],
             },
             ScatterPanel {
                 title: "force-plate g(H), by |F| / p99 (H)".into(),
-                layers: vec![viridis(&f.aligned, &f.human_force, &f.human_force)],
+                layers: vec![viridis(&flat[5], human_force, &f.human_force)],
             },
         ]);
     }
     scatter(&dir.join("latents_2d.png"), &panels, 3, false)?;
+    // R and the glove subsample at every snapshot along the flow, embedded together.
+    let snapshots: Vec<Vec<f32>> = plots.path.iter().map(|(_, latents)| std(latents)).collect();
+    let mut sets = vec![e.robot.as_slice()];
+    sets.extend(snapshots.iter().map(Vec::as_slice));
+    let flat = e.embed(&sets);
     let flow: Vec<ScatterPanel> = plots
         .path
         .iter()
-        .map(|(t, latents)| ScatterPanel {
+        .zip(&flat[1..])
+        .map(|((t, _), snapshot)| ScatterPanel {
             title: format!("t = {t:.2}"),
-            layers: vec![one(&e.robot, ROBOT, "R"), one(&e.project(latents), THIRD, "glove along the flow")],
+            layers: vec![one(&flat[0], ROBOT, "R"), one(snapshot, THIRD, "glove along the flow")],
         })
         .collect();
     scatter(&dir.join("flow_over_t.png"), &flow, flow.len(), true)?;
@@ -167,14 +200,17 @@ pub fn alignment_report(
         let _ = writeln!(s);
     }
     let (e2, p) = (&r.emd_2d, paper::EMD_2D);
-    let ex = &plots.embedded.embedding.explained;
-    let _ = writeln!(
-        s,
-        "On the 2-D embedding of the plots (PCA of the first subsample of H, R and g(H) together, {:.0} % + {:.0} % \
-         of its variance; coordinates scaled to the unit box; the paper embeds with UMAP):\n",
-        100.0 * ex[0],
-        100.0 * ex[1]
-    );
+    let how = match e2.embedding {
+        Method::Umap => {
+            "UMAP of each subsample's H, g(H), R_a and R_b together: 15 neighbours, min_dist 0.1, \
+                         500 seeded epochs from the PCA coordinates, as the paper's plots"
+        }
+        Method::Pca => {
+            "the first two principal components of each subsample's H, g(H), R_a and R_b together; \
+                        the paper embeds with UMAP"
+        }
+    };
+    let _ = writeln!(s, "On the 2-D embedding of the plots ({how}; coordinates scaled to the unit box):\n");
     let _ = writeln!(s, "| | EMD(H, R) | EMD(g(H), R) | floor | reduction |");
     let _ = writeln!(s, "|---|---:|---:|---:|---:|");
     let _ =

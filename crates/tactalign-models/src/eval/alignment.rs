@@ -10,9 +10,9 @@
 //! share of each side's latents that appear in at least one pseudo-pair.
 //!
 //! The same EMD on the 2-D embedding of the latent plots
-//! ([`crate::eval::embedding`], fitted on the first subsample of H, R and g(H)
-//! together), and, given force-labelled recordings of both embodiments, the force
-//! probe across embodiments ([`force_transfer`]).
+//! ([`crate::eval::embedding`], UMAP by default: each subsample's H, g(H), R_a
+//! and R_b embedded together), and, given force-labelled recordings of both
+//! embodiments, the force probe across embodiments ([`force_transfer`]).
 
 use std::collections::HashSet;
 use std::path::Path;
@@ -28,7 +28,7 @@ use tactalign_data::recording::Dataset;
 use crate::align::flow::Flow;
 use crate::encoder::Encoder;
 use crate::error::{ModelError, Result};
-use crate::eval::embedding::Embedding2d;
+use crate::eval::embedding::{Method, embed};
 use crate::eval::emd::emd;
 use crate::eval::encoder::{self, EncoderEvalConfig};
 use crate::eval::{MeanStd, mean_std_3};
@@ -48,6 +48,9 @@ pub struct PairCoverage {
 /// EMD on the 2-D embedding (unit-box coordinates), mean over the subsamples.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Emd2d {
+    /// How the sets were embedded (each subsample's H, g(H), R_a and R_b together).
+    #[serde(default)]
+    pub embedding: Method,
     /// `EMD(H, R)`.
     pub before: f64,
     /// `EMD(g(H), R)`.
@@ -134,15 +137,14 @@ pub struct OracleForce {
     pub h2r_aligned: MeanStd<[f64; 3]>,
 }
 
-/// The latent plots' points: the embedding and the first subsample in it,
-/// `(n, 2)` unit-box coordinates each.
+/// The latent plots' points: the first subsample, standardised by the robot
+/// latents, `(n, d)` each, and how the plots embed them in 2-D.
 #[derive(Debug, Clone)]
 pub struct Embedded {
-    /// The robot latents' standardisation, applied before the projection.
+    /// The robot latents' standardisation, applied before embedding.
     pub standardizer: Standardizer,
-    /// The projection of standardised latents (fitted on `human`, `robot` and
-    /// `aligned` together).
-    pub embedding: Embedding2d,
+    /// How the sets are embedded in 2-D.
+    pub method: Method,
     /// Glove latents.
     pub human: Vec<f32>,
     /// Robot latents.
@@ -154,9 +156,10 @@ pub struct Embedded {
 }
 
 impl Embedded {
-    /// Unit-box coordinates `(N, 2)` of `(N, d)` latents.
-    pub fn project(&self, latents: &[f32]) -> Vec<f32> {
-        self.embedding.project(&self.standardizer.apply(latents))
+    /// Unit-box coordinates `(n_i, 2)` of the standardised sets `(n_i, d)`
+    /// embedded together.
+    pub fn embed(&self, sets: &[&[f32]]) -> Vec<Vec<f32>> {
+        embed(sets, self.standardizer.mean.len(), self.method)
     }
 }
 
@@ -171,6 +174,7 @@ pub fn evaluate_alignment(
     flow: &Flow,
     samples: usize,
     seeds: usize,
+    method: Method,
 ) -> Result<(AlignmentReport, Embedded)> {
     let d = robot.dim;
     if human.dim != d || flow.spec.latent_dim != d {
@@ -191,15 +195,17 @@ pub fn evaluate_alignment(
         let (h_rows, r_rows) = subsample(seed, human.len(), robot.len(), n);
         let sets = [pick(&h, &h_rows), align(&h_rows), pick(&r, &r_rows[..n]), pick(&r, &r_rows[n..2 * n])];
         let [hs, gs, ra, rb] = &sets;
-        let e = embedded.get_or_insert_with(|| {
-            let embedding = Embedding2d::fit(&[hs.as_slice(), ra, gs].concat(), d);
-            let (human, robot, aligned) = (embedding.project(hs), embedding.project(ra), embedding.project(gs));
-            Embedded { standardizer: std.clone(), embedding, human, robot, aligned, human_rows: h_rows.clone() }
+        embedded.get_or_insert_with(|| Embedded {
+            standardizer: std.clone(),
+            method,
+            human: hs.clone(),
+            robot: ra.clone(),
+            aligned: gs.clone(),
+            human_rows: h_rows.clone(),
         });
-        let flat = [hs, gs, ra, rb].map(|set| e.embedding.project(set));
-        for (k, (sets, dim)) in
-            [(sets.each_ref().map(Vec::as_slice), d), (flat.each_ref().map(Vec::as_slice), 2)].into_iter().enumerate()
-        {
+        let flat = embed(&[hs.as_slice(), gs, ra, rb], d, method);
+        let flat = [0, 1, 2, 3].map(|i| flat[i].as_slice());
+        for (k, (sets, dim)) in [(sets.each_ref().map(Vec::as_slice), d), (flat, 2)].into_iter().enumerate() {
             let [hs, gs, ra, rb] = sets;
             sums[3 * k] += emd(hs, ra, dim)?;
             sums[3 * k + 1] += emd(gs, ra, dim)?;
@@ -223,7 +229,13 @@ pub fn evaluate_alignment(
             human: coverage(human, pairs.pairs.iter().map(|p| p.human).collect()),
             robot: coverage(robot, pairs.pairs.iter().map(|p| p.robot).collect()),
         },
-        emd_2d: Emd2d { before: before_2d, after: after_2d, floor: floor_2d, reduction: 1.0 - after_2d / before_2d },
+        emd_2d: Emd2d {
+            embedding: method,
+            before: before_2d,
+            after: after_2d,
+            floor: floor_2d,
+            reduction: 1.0 - after_2d / before_2d,
+        },
         force_l1: None,
         oracle: None,
         euler_steps: Vec::new(),

@@ -1,17 +1,214 @@
-//! The 2-D embedding of the latent plots and of the 2-D EMD (SPEC 1.7): the first
-//! two principal components of the points it is fitted on, coordinates scaled so
-//! those points fill the unit box.
+//! The 2-D embedding of the latent plots and of the 2-D EMD (SPEC 1.7): sets of
+//! latents embedded together in two dimensions, coordinates scaled so that all
+//! their points fill the unit box.
 //!
-//! The paper embeds with UMAP; PCA is linear, deterministic and can place new
-//! points (the flow's intermediate states, other recordings) in the same
-//! coordinates, which is what the flow-over-t figure needs. Its EMD figures are
-//! therefore not the paper's UMAP figures, only the same kind of number.
+//! [`Method::Umap`] (the default, as the paper) is UMAP: the fuzzy graph of
+//! `umap-rs` on the exact 15 nearest neighbours of every point (self included,
+//! as `umap-learn`), then `umap-learn`'s gradient descent (`layout`: 500
+//! epochs, `min_dist` 0.1) from the PCA coordinates, seeded, so that every
+//! figure repeats. UMAP cannot place new points, so every figure embeds its sets
+//! together. [`Method::Pca`] is the first two principal components
+//! ([`Embedding2d`]): linear and repeatable, but its first axis is the
+//! glove-robot separation, which squeezes each embodiment onto a line.
 
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use umap_rs::{Umap, UmapConfig};
 
-/// Power-iteration sweeps per component (the covariance is at most a few hundred
-/// dimensions wide; convergence is checked too).
+/// How sets of latents are embedded in 2-D.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// UMAP, as the paper (see the module docs).
+    #[default]
+    Umap,
+    /// The first two principal components.
+    Pca,
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Umap => "umap",
+            Self::Pca => "pca",
+        })
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "umap" => Ok(Self::Umap),
+            "pca" => Ok(Self::Pca),
+            _ => Err(format!("unknown embedding {s:?} (umap or pca)")),
+        }
+    }
+}
+
+/// Power-iteration sweeps per principal component (the covariance is at most a
+/// few hundred dimensions wide; convergence is checked too).
 const MAX_ITERATIONS: usize = 1000;
+
+/// UMAP's neighbourhood size, self included (`umap-learn`'s default).
+const NEIGHBOURS: usize = 15;
+
+/// UMAP's gradient-descent epochs (`umap-learn`'s for up to 10,000 points).
+const EPOCHS: usize = 500;
+
+/// Unit-box coordinates `(n_i, 2)` of the sets `(n_i, d)` (row-major) embedded
+/// together: all their points fill `[0, 1]^2`.
+pub fn embed(sets: &[&[f32]], d: usize, method: Method) -> Vec<Vec<f32>> {
+    let all = sets.concat();
+    let n = all.len() / d.max(1);
+    let pca = Embedding2d::fit(&all, d);
+    let flat = match method {
+        // UMAP needs more points than neighbours.
+        Method::Umap if n > NEIGHBOURS => umap(&all, d, &pca),
+        _ => pca.project(&all),
+    };
+    let flat = unit_box(flat);
+    let mut out = Vec::with_capacity(sets.len());
+    let mut start = 0;
+    for set in sets {
+        let rows = set.len() / d.max(1);
+        out.push(flat[2 * start..2 * (start + rows)].to_vec());
+        start += rows;
+    }
+    out
+}
+
+/// UMAP coordinates `(n, 2)` of `(n, d)` values, started from `pca`'s.
+fn umap(values: &[f32], d: usize, pca: &Embedding2d) -> Vec<f32> {
+    let n = values.len() / d;
+    let k = NEIGHBOURS.min(n - 1);
+    let (indices, distances) = nearest_neighbours(values, d, k);
+    let (Ok(data), Ok(indices), Ok(distances)) = (
+        ndarray::ArrayView2::from_shape((n, d), values),
+        ndarray::Array2::from_shape_vec((n, k), indices),
+        ndarray::Array2::from_shape_vec((n, k), distances),
+    ) else {
+        unreachable!("the shapes are built to fit");
+    };
+    let mut config = UmapConfig::default();
+    config.graph.n_neighbors = k;
+    let manifold = Umap::new(config).learn_manifold(data, indices.view(), distances.view());
+    let (a, b) = manifold.curve_params();
+    // The fuzzy graph's edges (both directions, as it is symmetric) with weights.
+    let mut edges = Vec::new();
+    for (i, row) in manifold.graph().outer_iterator().enumerate() {
+        edges.extend(row.iter().map(|(j, &w)| (i, j, w)));
+    }
+    // umap-learn scales every start to [0, 10] per axis.
+    let mut embedding = unit_box(pca.project(values));
+    embedding.iter_mut().for_each(|v| *v *= 10.0);
+    layout(&mut embedding, &edges, (a, b));
+    embedding
+}
+
+/// UMAP's stochastic gradient descent on `(n, 2)` coordinates, as `umap-learn`'s
+/// `optimize_layout_euclidean` (learning rate 1 decaying linearly, 5 negative
+/// samples per positive, repulsion 1, gradients clipped to 4), with a seeded
+/// generator so that every figure repeats. `edges` are `(i, j, weight)`; `(a, b)`
+/// the curve `1 / (1 + a d^2b)` of `min_dist` 0.1.
+///
+/// `umap-rs`'s own optimiser is not used: its 0.4.5 release divides both
+/// gradients by `a d^(2b+2) + 1` instead of `a d^2b + 1`, and moves each point
+/// against a stale copy of the others.
+fn layout(embedding: &mut [f32], edges: &[(usize, usize, f32)], (a, b): (f32, f32)) {
+    const NEGATIVE_RATE: f64 = 5.0;
+    let n = embedding.len() / 2;
+    let max_weight = edges.iter().map(|e| e.2).fold(0.0, f32::max);
+    // As umap-learn, edges too weak to be sampled once in all the epochs are dropped.
+    let edges: Vec<_> = edges.iter().filter(|e| e.2 >= max_weight / EPOCHS as f32).collect();
+    let per_sample: Vec<f64> = edges.iter().map(|e| f64::from(max_weight / e.2)).collect();
+    let per_negative: Vec<f64> = per_sample.iter().map(|p| p / NEGATIVE_RATE).collect();
+    let (mut next_sample, mut next_negative) = (per_sample.clone(), per_negative.clone());
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let clip = |g: f32| g.clamp(-4.0, 4.0);
+    for epoch in 0..EPOCHS {
+        let alpha = 1.0 - epoch as f32 / EPOCHS as f32;
+        let now = epoch as f64;
+        for (e, &&(i, j, _)) in edges.iter().enumerate() {
+            if next_sample[e] > now {
+                continue;
+            }
+            // Attraction along the edge, both ends.
+            let diff = [embedding[2 * i] - embedding[2 * j], embedding[2 * i + 1] - embedding[2 * j + 1]];
+            let d2 = diff[0] * diff[0] + diff[1] * diff[1];
+            let coeff = if d2 > 0.0 { -2.0 * a * b * d2.powf(b - 1.0) / (a * d2.powf(b) + 1.0) } else { 0.0 };
+            for (c, delta) in diff.into_iter().enumerate() {
+                let g = clip(coeff * delta) * alpha;
+                embedding[2 * i + c] += g;
+                embedding[2 * j + c] -= g;
+            }
+            next_sample[e] += per_sample[e];
+            // Repulsion from random points, this end only.
+            let negatives = ((now - next_negative[e]) / per_negative[e]) as usize;
+            for _ in 0..negatives {
+                let m = rng.random_range(0..n);
+                let diff = [embedding[2 * i] - embedding[2 * m], embedding[2 * i + 1] - embedding[2 * m + 1]];
+                let d2 = diff[0] * diff[0] + diff[1] * diff[1];
+                // Coincident points have no direction to push along.
+                if d2 > 0.0 {
+                    let coeff = 2.0 * b / ((0.001 + d2) * (a * d2.powf(b) + 1.0));
+                    for (c, delta) in diff.into_iter().enumerate() {
+                        embedding[2 * i + c] += clip(coeff * delta) * alpha;
+                    }
+                }
+            }
+            next_negative[e] += negatives as f64 * per_negative[e];
+        }
+    }
+}
+
+/// The `k` exact Euclidean nearest neighbours of every row of `(n, d)` values,
+/// itself first: indices `(n, k)` and distances `(n, k)`, nearest first (ties
+/// by index). Brute force on every core: the plots' few thousand points need
+/// no tree.
+fn nearest_neighbours(values: &[f32], d: usize, k: usize) -> (Vec<u32>, Vec<f32>) {
+    let rows: Vec<&[f32]> = values.chunks_exact(d).collect();
+    let found: Vec<Vec<(f32, u32)>> = rows
+        .par_iter()
+        .enumerate()
+        .map(|(i, a)| {
+            let mut all: Vec<(f32, u32)> = rows
+                .iter()
+                .enumerate()
+                .map(|(j, b)| {
+                    let sq: f32 = a.iter().zip(*b).map(|(x, y)| (x - y) * (x - y)).sum();
+                    // Itself first even where another point coincides with it.
+                    (if i == j { -1.0 } else { sq }, j as u32)
+                })
+                .collect();
+            let cmp = |x: &(f32, u32), y: &(f32, u32)| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1));
+            all.select_nth_unstable_by(k - 1, cmp);
+            all.truncate(k);
+            all.sort_unstable_by(cmp);
+            all
+        })
+        .collect();
+    let indices = found.iter().flatten().map(|&(_, j)| j).collect();
+    let distances = found.iter().flatten().map(|&(sq, _)| sq.max(0.0).sqrt()).collect();
+    (indices, distances)
+}
+
+/// `(n, 2)` coordinates shifted and scaled per axis so that their finite points
+/// fill `[0, 1]^2`.
+fn unit_box(mut flat: Vec<f32>) -> Vec<f32> {
+    for a in 0..2 {
+        let axis = flat.iter().skip(a).step_by(2).filter(|v| v.is_finite());
+        let (lo, hi) = axis.fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+        if lo.is_finite() {
+            let width = (hi - lo).max(1e-12);
+            flat.iter_mut().skip(a).step_by(2).for_each(|v| *v = (*v - lo) / width);
+        }
+    }
+    flat
+}
 
 /// A fitted 2-D projection.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -165,5 +362,44 @@ mod tests {
         let p = e.project(&values);
         let (lo, hi) = p.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
         assert!(lo.abs() < 1e-5 && (hi - 1.0).abs() < 1e-5, "{lo} {hi}");
+    }
+
+    /// Two tight clouds in 8-D, far apart, `n` points each.
+    fn two_clouds(n: usize) -> Vec<f32> {
+        let mut values = Vec::new();
+        for c in 0..2 {
+            for i in 0..n {
+                values.extend((0..8).map(|a| 10.0 * c as f32 + 0.01 * ((i * 31 + a * 17) % 23) as f32));
+            }
+        }
+        values
+    }
+
+    #[test]
+    fn neighbours_are_exact_and_start_with_the_point_itself() {
+        let values = [0.0, 0.0, 3.0, 0.0, 1.0, 0.0, 1.0, 0.0, 10.0, 0.0];
+        let (indices, distances) = nearest_neighbours(&values, 2, 3);
+        // Rows 2 and 3 coincide: each is still its own first neighbour.
+        assert_eq!(indices, [0, 2, 3, 1, 2, 3, 2, 3, 0, 3, 2, 0, 4, 1, 2]);
+        assert_eq!(distances[..3], [0.0, 1.0, 1.0]);
+        assert_eq!(distances[6..9], [0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn umap_keeps_separate_clouds_apart_in_the_unit_box() {
+        let values = two_clouds(60);
+        let (a, b) = values.split_at(values.len() / 2);
+        for method in [Method::Umap, Method::Pca] {
+            let flat = embed(&[a, b], 8, method);
+            assert_eq!((flat[0].len(), flat[1].len()), (120, 120), "{method}");
+            assert_eq!(embed(&[a, b], 8, method), flat, "{method}: not repeatable");
+            let all: Vec<f32> = flat.concat();
+            assert!(all.iter().all(|v| (-1e-6..=1.0 + 1e-6).contains(v)), "{method}");
+            // Every point's nearest other point in 2-D is one of its own cloud.
+            let (nearest, _) = nearest_neighbours(&all, 2, 2);
+            let cloud = |i: u32| i / 60;
+            let mixed = nearest.chunks_exact(2).filter(|p| cloud(p[0]) != cloud(p[1])).count();
+            assert_eq!(mixed, 0, "{method}");
+        }
     }
 }
