@@ -213,10 +213,20 @@ fn line(
     Ok(())
 }
 
-/// Draws `chart`'s legend box.
+/// Draws `chart`'s legend box (at the middle right).
 fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, path: &Path) -> Result<(), PlotError> {
+    legend_at(chart, path, SeriesLabelPosition::MiddleRight)
+}
+
+/// Draws `chart`'s legend box at `position`.
+fn legend_at<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    path: &Path,
+    position: SeriesLabelPosition,
+) -> Result<(), PlotError> {
     chart
         .configure_series_labels()
+        .position(position)
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()
@@ -300,7 +310,7 @@ pub fn scatter(path: &Path, panels: &[ScatterPanel], columns: usize, shared_axes
             .margin(10)
             .x_label_area_size(25)
             .y_label_area_size(35)
-            .build_cartesian_2d(xr, yr)
+            .build_cartesian_2d(xr.clone(), yr.clone())
             .map_err(|x| e(&x))?;
         chart.configure_mesh().disable_mesh().draw().map_err(|x| e(&x))?;
         let mut labelled = false;
@@ -326,8 +336,48 @@ pub fn scatter(path: &Path, panels: &[ScatterPanel], columns: usize, shared_axes
             }
         }
         if labelled {
-            legend(&mut chart, path)?;
+            legend_at(&mut chart, path, emptiest_corner(panel, (&xr, &yr)))?;
         }
     }
     root.present().map_err(|x| e(&x))
+}
+
+/// The corner of a panel's axes `(x, y)` whose legend-sized box (a third of the
+/// width, a quarter of the height) covers the fewest of its points.
+fn emptiest_corner(
+    panel: &ScatterPanel,
+    (x, y): (&std::ops::Range<f32>, &std::ops::Range<f32>),
+) -> SeriesLabelPosition {
+    let (w, h) = ((x.end - x.start) / 3.0, (y.end - y.start) / 4.0);
+    let points: Vec<(f32, f32)> = panel.layers.iter().flat_map(|l| l.points.iter().copied()).collect();
+    let covered = |left: bool, upper: bool| {
+        let inside = |&&(px, py): &&(f32, f32)| {
+            (if left { px < x.start + w } else { px > x.end - w })
+                && (if upper { py > y.end - h } else { py < y.start + h })
+        };
+        points.iter().filter(inside).count()
+    };
+    use SeriesLabelPosition::{LowerLeft, LowerRight, UpperLeft, UpperRight};
+    [(UpperRight, false, true), (UpperLeft, true, true), (LowerRight, false, false), (LowerLeft, true, false)]
+        .into_iter()
+        .min_by_key(|&(_, left, upper)| covered(left, upper))
+        .map_or(UpperRight, |(corner, ..)| corner)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_legend_goes_to_the_corner_with_fewest_points() {
+        // Points fill the upper half and the lower-right corner: lower left is empty.
+        let mut points: Vec<(f32, f32)> = (0..100).map(|i| (i as f32 / 100.0, 0.9)).collect();
+        points.push((0.95, 0.05));
+        let panel = ScatterPanel {
+            title: String::new(),
+            layers: vec![ScatterLayer { points, colors: Colors::Viridis(vec![0.0; 101]) }],
+        };
+        let corner = emptiest_corner(&panel, (&(0.0..1.0), &(0.0..1.0)));
+        assert!(matches!(corner, SeriesLabelPosition::LowerLeft), "{corner:?}");
+    }
 }
