@@ -18,7 +18,7 @@ use tactalign_data::preprocess::SignalConfig;
 use tactalign_data::recording::{Dataset, Embodiment, Finger};
 use tactalign_data::sample::sample_dataset;
 use tactalign_data::summary::summarize;
-use tactalign_models::align::flow::{Flow, FlowConfig, train_flow};
+use tactalign_models::align::flow::{Flow, FlowConfig, train_flow, train_reflow};
 use tactalign_models::align::pairs::{load_pairs, oracle_recordings, pair_recordings, save_pairs};
 use tactalign_models::encoder::{Encoder, EncoderConfig, resume_spec, train_encoder};
 use tactalign_models::eval::alignment::{
@@ -264,6 +264,20 @@ enum Command {
         /// Pairs file (`tactalign pairs`).
         #[arg(long)]
         pairs: PathBuf,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// Reflow (optional): train a second flow, from a trained flow's weights, on
+    /// the coupling (h, g(h)) that the trained flow makes of glove latents. Its
+    /// paths are straighter, so fewer Euler steps (`align --steps`) lose less.
+    Reflow {
+        /// The trained flow: a run directory, a checkpoint directory or a
+        /// `pretrained_model` directory.
+        #[arg(long)]
+        flow: PathBuf,
+        /// Glove latents to couple (those of the human alignment recording).
+        #[arg(long)]
+        human_latents: PathBuf,
         #[command(flatten)]
         run: RunArgs,
     },
@@ -602,6 +616,27 @@ fn train_flow_command(w: &mut impl Write, [human, robot, pairs_path]: [&Path; 3]
         started.elapsed().as_secs_f64()
     )?;
     writeln!(w, "checkpoint: {}", out.join("checkpoints/last/pretrained_model").display())?;
+    Ok(())
+}
+
+fn reflow_command(w: &mut impl Write, teacher_path: &Path, human: &Path, run: &RunArgs) -> anyhow::Result<()> {
+    let device = device(run.device)?;
+    let teacher = Flow::load(teacher_path, &device)
+        .with_context(|| format!("cannot load the flow {}", teacher_path.display()))?;
+    let mut train = FlowConfig::preset(run.preset).train;
+    run.apply(&mut train);
+    let started = std::time::Instant::now();
+    let flow = train_reflow(&teacher, [teacher_path, human], &read_latents(human)?, &train, &run.out, run.resume, &device)
+        .with_context(|| format!("cannot train the reflow in {}", run.out.display()))?;
+    writeln!(
+        w,
+        "reflowed on {} couplings ({} Euler steps of the teacher, {} training steps) in {:.1} s",
+        flow.spec.n_pairs,
+        teacher.spec.flow.euler_steps,
+        train.steps,
+        started.elapsed().as_secs_f64()
+    )?;
+    writeln!(w, "checkpoint: {}", run.out.join("checkpoints/last/pretrained_model").display())?;
     Ok(())
 }
 
@@ -1011,6 +1046,7 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
         Command::TrainFlow { human_latents, robot_latents, pairs, run } => {
             train_flow_command(w, [&human_latents, &robot_latents, &pairs], &run)
         }
+        Command::Reflow { flow, human_latents, run } => reflow_command(w, &flow, &human_latents, &run),
         Command::Align { flow, latents, out, steps, device } => {
             align_command(w, &flow, [&latents, &out], steps, device)
         }

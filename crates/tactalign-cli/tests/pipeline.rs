@@ -101,6 +101,16 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
         ok(&["align", "--flow", "flow", "--latents", "lat_human.safetensors", "--out", "aligned.safetensors"], cwd);
     assert!(printed.contains("aligned") && cwd.join("aligned.safetensors").is_file(), "{printed}");
 
+    // Reflow: a second flow on the first one's coupling of the glove latents.
+    let printed = ok(
+        &["reflow", "--flow", "flow", "--human-latents", "lat_human.safetensors", "--preset", "tiny", "--out", "reflow"],
+        cwd,
+    );
+    assert!(printed.contains("reflowed on") && printed.contains("10 Euler steps of the teacher"), "{printed}");
+    let config = std::fs::read_to_string(cwd.join("reflow/checkpoints/last/pretrained_model/config.json")).unwrap();
+    assert!(config.contains("\"reflow_of\": \"flow\""), "{config}");
+    ok(&["align", "--flow", "reflow", "--latents", "lat_human.safetensors", "--out", "reflowed.safetensors"], cwd);
+
     // The oracle coupling and its flow, the ceiling beside ours.
     let printed = ok(
         &[

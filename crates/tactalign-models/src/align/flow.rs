@@ -10,11 +10,17 @@
 //!
 //! Latents of both sides are standardised with the robot latents' per-dimension
 //! mean and std before the flow sees them, and aligned latents are mapped back.
+//!
+//! **Reflow** (optional, SPEC 1.5; Liu et al., "Flow straight and fast"): a
+//! second flow trained, from the first one's weights, on the coupling
+//! `(h, g(h))` that the first flow makes of the glove latents ([`train_reflow`]).
+//! Its paths cross less, so they are straighter and fewer Euler steps lose less.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use burn::module::Module;
+use indicatif::{ProgressBar, ProgressStyle};
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::silu;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -258,10 +264,15 @@ pub fn paired_latents(
 pub struct FlowSpec {
     /// Latent dimension `d`.
     pub latent_dim: usize,
-    /// Inputs it was trained on, as given: human latents, robot latents, pairs.
+    /// Inputs it was trained on, as given: human latents, robot latents, pairs
+    /// (for a reflow: the human latents it coupled, then its teacher's robot
+    /// latents and pairs).
     pub inputs: [PathBuf; 3],
-    /// Pairs trained on.
+    /// Pairs trained on: pseudo-pairs, or for a reflow the couplings `(h, g(h))`.
     pub n_pairs: usize,
+    /// For a reflow: the flow whose coupling it was trained on, as given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reflow_of: Option<PathBuf>,
     /// Network and training.
     pub flow: FlowConfig,
 }
@@ -287,8 +298,58 @@ pub fn train_flow(
         latent_dim: robot.dim,
         inputs: paths.map(Path::to_path_buf),
         n_pairs: data.len(),
+        reflow_of: None,
         flow: cfg.clone(),
     };
+    fit_flow(spec, std, &data, None, run, resume, device)
+}
+
+/// Reflow: trains a flow on the coupling `(h, g(h))` that `teacher` (loaded
+/// from `teacher_path`) makes of the glove latents `human` (read from
+/// `human_path`) with its own Euler steps, starting from the teacher's weights.
+/// The architecture and standardisation are the teacher's; `train` is the
+/// schedule.
+#[allow(clippy::too_many_arguments)]
+pub fn train_reflow(
+    teacher: &Flow,
+    [teacher_path, human_path]: [&Path; 2],
+    human: &Latents,
+    train: &TrainConfig,
+    run: &Path,
+    resume: bool,
+    device: &Device,
+) -> Result<Flow> {
+    teacher.check_dim(human, human_path)?;
+    let cfg = FlowConfig { train: train.clone(), ..teacher.spec.flow.clone() };
+    cfg.validate()?;
+    let h = teacher.std.apply(&human.values);
+    let bar = latents_bar(human.len(), "reflow coupling");
+    let r = teacher.integrate(&h, teacher.spec.flow.euler_steps, &bar);
+    bar.finish_and_clear();
+    let data = PairedLatents { dim: human.dim, h, r };
+    let [_, robot, pairs] = teacher.spec.inputs.clone();
+    let spec = FlowSpec {
+        latent_dim: human.dim,
+        inputs: [human_path.to_path_buf(), robot, pairs],
+        n_pairs: data.len(),
+        reflow_of: Some(teacher_path.to_path_buf()),
+        flow: cfg,
+    };
+    fit_flow(spec, teacher.std.clone(), &data, Some(teacher.field()), run, resume, device)
+}
+
+/// The one flow training: a network (fresh, or a copy of `init`'s weights) fitted
+/// to `data` under `spec.flow.train`, checkpoints under `run`.
+fn fit_flow(
+    spec: FlowSpec,
+    std: Standardizer,
+    data: &PairedLatents,
+    init: Option<&VelocityField>,
+    run: &Path,
+    resume: bool,
+    device: &Device,
+) -> Result<Flow> {
+    let cfg = &spec.flow;
     let json_err = |source| ModelError::Json { source, path: run.into() };
     let artifacts = Artifacts {
         config: serde_json::to_value(&spec).map_err(json_err)?,
@@ -296,9 +357,24 @@ pub fn train_flow(
     };
     let train_device = device.clone().autodiff();
     train_device.seed(cfg.train.seed);
-    let field = VelocityField::new(cfg, robot.dim, &train_device);
-    let field = fit(field, &data, None, &artifacts, &cfg.train, run, resume)?;
+    let field = match init {
+        Some(init) => init.clone().fork(&train_device).train(),
+        None => VelocityField::new(cfg, spec.latent_dim, &train_device),
+    };
+    let field = fit(field, data, None, &artifacts, &cfg.train, run, resume)?;
     Ok(Flow { spec, std, field: field.valid(), device: device.clone() })
+}
+
+/// A progress bar over `n` latents.
+fn latents_bar(n: usize, prefix: &'static str) -> ProgressBar {
+    let bar = ProgressBar::new(n as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} latents ({per_sec}, eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(prefix);
+    bar
 }
 
 /// A trained flow, ready to align.
@@ -345,17 +421,33 @@ impl Flow {
     /// Carries glove latents `(N, d)` row-major into the robot latent space with
     /// `steps` Euler steps.
     pub fn align_values(&self, values: &[f32], steps: usize) -> Vec<f32> {
-        let d = self.spec.latent_dim;
-        let mut out = Vec::with_capacity(values.len());
-        for chunk in values.chunks(4096 * d.max(1)) {
-            let x = self.std.apply(chunk);
-            let x = Tensor::<2>::from_data(TensorData::new(x, [chunk.len() / d, d]), &self.device);
-            let y = euler(x, steps, |x, t| self.field.forward(x, t));
-            out.extend(
-                y.into_data().iter::<f32>().enumerate().map(|(i, v)| v * self.std.std[i % d] + self.std.mean[i % d]),
-            );
+        let mut out = self.integrate(&self.std.apply(values), steps, &ProgressBar::hidden());
+        self.std.unapply_in_place(&mut out);
+        out
+    }
+
+    /// [`euler`] through the velocity network from standardised latents `x0`
+    /// `(N, d)` row-major, 4,096 rows at a time, counting them on `bar`.
+    fn integrate(&self, x0: &[f32], steps: usize, bar: &ProgressBar) -> Vec<f32> {
+        let d = self.spec.latent_dim.max(1);
+        let mut out = Vec::with_capacity(x0.len());
+        for chunk in x0.chunks(4096 * d) {
+            let x = Tensor::<2>::from_data(TensorData::new(chunk.to_vec(), [chunk.len() / d, d]), &self.device);
+            out.extend(euler(x, steps, |x, t| self.field.forward(x, t)).into_data().iter::<f32>());
+            bar.inc((chunk.len() / d) as u64);
         }
         out
+    }
+
+    /// Refuses latents of another dimension than the flow's, naming `path`.
+    fn check_dim(&self, latents: &Latents, path: &Path) -> Result<()> {
+        if latents.dim == self.spec.latent_dim {
+            return Ok(());
+        }
+        Err(ModelError::Input {
+            reason: format!("latents: dimension {} differs from the flow's {}", latents.dim, self.spec.latent_dim),
+            path: path.into(),
+        })
     }
 
     /// The path of glove latents `(N, d)` through the flow: the state after each
@@ -378,16 +470,15 @@ impl Flow {
         states
     }
 
-    /// Aligned copy of `latents` with the flow's own number of Euler steps.
+    /// Aligned copy of `latents` (read from `path`) with the flow's own number of
+    /// Euler steps, with a progress bar.
     pub fn align(&self, latents: &Latents, path: &Path) -> Result<Latents> {
-        if latents.dim != self.spec.latent_dim {
-            return Err(ModelError::Input {
-                reason: format!("latents: dimension {} differs from the flow's {}", latents.dim, self.spec.latent_dim),
-                path: path.into(),
-            });
-        }
+        self.check_dim(latents, path)?;
+        let bar = latents_bar(latents.len(), "align");
         let mut out = latents.clone();
-        out.values = self.align_values(&latents.values, self.spec.flow.euler_steps);
+        out.values = self.integrate(&self.std.apply(&latents.values), self.spec.flow.euler_steps, &bar);
+        self.std.unapply_in_place(&mut out.values);
+        bar.finish_and_clear();
         out.metadata.insert("aligned".into(), "true".into());
         Ok(out)
     }
@@ -403,6 +494,50 @@ mod tests {
 
     fn values(t: Tensor<2>) -> Vec<f32> {
         t.into_data().iter::<f32>().collect()
+    }
+
+    /// `n` glove latents in 2-D, each paired with a robot latent drawn at random
+    /// from a shifted cloud: many-to-many pairs whose straight paths cross.
+    fn crossing_pairs(n: usize) -> (Latents, Latents, Pairs) {
+        use rand::SeedableRng;
+        use tactalign_data::pairs::Pair;
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let at = |frame: usize| WindowIndex { episode: 0, frame: frame as u32, finger: 0 };
+        let cloud = |rng: &mut ChaCha8Rng, shift: f32| -> Vec<f32> {
+            (0..2 * n).map(|i| rng.random_range(-1.0f32..1.0) + if i % 2 == 0 { shift } else { 0.0 }).collect()
+        };
+        let latents = |values| Latents { dim: 2, values, index: (0..n).map(at).collect(), metadata: HashMap::new() };
+        let (h, r) = (latents(cloud(&mut rng, -3.0)), latents(cloud(&mut rng, 3.0)));
+        let pairs = (0..n)
+            .map(|i| Pair { human: at(i), robot: at(rng.random_range(0..n)), similarity: 0.0 })
+            .collect();
+        (h, r, Pairs { pairs, counts: Default::default() })
+    }
+
+    #[test]
+    fn reflow_starts_from_its_teacher_and_straightens_it() {
+        let (h, r, pairs) = crossing_pairs(256);
+        let device = Device::flex();
+        let mut cfg = FlowConfig::preset(Preset::Tiny);
+        cfg.train = TrainConfig { steps: 300, batch_size: 64, lr: 3e-3, save_every: 300, ..cfg.train };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path();
+        let teacher = train_flow(&h, &r, &pairs, [path; 3], &cfg, &path.join("teacher"), false, &device).unwrap();
+        // One step at a vanishing rate (weights move by 1e-30): the reflow is its teacher.
+        let still = TrainConfig { steps: 1, lr: 1e-30, min_lr: 0.0, warmup_steps: 0, save_every: 1, ..cfg.train.clone() };
+        let copy = train_reflow(&teacher, [path; 2], &h, &still, &path.join("copy"), false, &device).unwrap();
+        assert_eq!(copy.align_values(&h.values, 10), teacher.align_values(&h.values, 10));
+        assert_eq!(copy.spec.reflow_of.as_deref(), Some(path));
+        // Trained: one Euler step of the reflow lands nearer the teacher's
+        // many-step result than one step of the teacher does.
+        let reflow = train_reflow(&teacher, [path; 2], &h, &cfg.train, &path.join("reflow"), false, &device).unwrap();
+        let target = teacher.align_values(&h.values, 100);
+        let error = |flow: &Flow| {
+            let one = flow.align_values(&h.values, 1);
+            one.iter().zip(&target).map(|(a, b)| (a - b) * (a - b)).sum::<f32>() / target.len() as f32
+        };
+        let (before, after) = (error(&teacher), error(&reflow));
+        assert!(after < 0.5 * before, "1-step error: teacher {before}, reflow {after}");
     }
 
     #[test]
