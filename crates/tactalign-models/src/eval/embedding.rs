@@ -7,9 +7,9 @@
 //! as `umap-learn`), then `umap-learn`'s gradient descent (`layout`: 500
 //! epochs, `min_dist` 0.1) from the PCA coordinates, seeded, so that every
 //! figure repeats. UMAP cannot place new points, so every figure embeds its sets
-//! together. [`Method::Pca`] is the first two principal components
-//! ([`Embedding2d`]): linear and repeatable, but its first axis is the
-//! glove-robot separation, which squeezes each embodiment onto a line.
+//! together. [`Method::Pca`] is the first two principal components (power
+//! iteration): linear and repeatable, but its first axis is the glove-robot
+//! separation, which squeezes each embodiment onto a line.
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -64,11 +64,11 @@ const EPOCHS: usize = 500;
 pub fn embed(sets: &[&[f32]], d: usize, method: Method) -> Vec<Vec<f32>> {
     let all = sets.concat();
     let n = all.len() / d.max(1);
-    let pca = Embedding2d::fit(&all, d);
+    let pca = principal_components(&all, d);
     let flat = match method {
         // UMAP needs more points than neighbours.
-        Method::Umap if n > NEIGHBOURS => umap(&all, d, &pca),
-        _ => pca.project(&all),
+        Method::Umap if n > NEIGHBOURS => umap(&all, d, pca),
+        _ => pca,
     };
     let flat = unit_box(flat);
     let mut out = Vec::with_capacity(sets.len());
@@ -81,20 +81,20 @@ pub fn embed(sets: &[&[f32]], d: usize, method: Method) -> Vec<Vec<f32>> {
     out
 }
 
-/// UMAP coordinates `(n, 2)` of `(n, d)` values, started from `pca`'s.
-fn umap(values: &[f32], d: usize, pca: &Embedding2d) -> Vec<f32> {
+/// UMAP coordinates `(n, 2)` of `(n, d)` values (`n > NEIGHBOURS`), started
+/// from their principal components `start` `(n, 2)`.
+fn umap(values: &[f32], d: usize, start: Vec<f32>) -> Vec<f32> {
     let n = values.len() / d;
-    let k = NEIGHBOURS.min(n - 1);
-    let (indices, distances) = nearest_neighbours(values, d, k);
+    let (indices, distances) = nearest_neighbours(values, d, NEIGHBOURS);
     let (Ok(data), Ok(indices), Ok(distances)) = (
         ndarray::ArrayView2::from_shape((n, d), values),
-        ndarray::Array2::from_shape_vec((n, k), indices),
-        ndarray::Array2::from_shape_vec((n, k), distances),
+        ndarray::Array2::from_shape_vec((n, NEIGHBOURS), indices),
+        ndarray::Array2::from_shape_vec((n, NEIGHBOURS), distances),
     ) else {
         unreachable!("the shapes are built to fit");
     };
     let mut config = UmapConfig::default();
-    config.graph.n_neighbors = k;
+    config.graph.n_neighbors = NEIGHBOURS;
     let manifold = Umap::new(config).learn_manifold(data, indices.view(), distances.view());
     let (a, b) = manifold.curve_params();
     // The fuzzy graph's edges (both directions, as it is symmetric) with weights.
@@ -103,7 +103,7 @@ fn umap(values: &[f32], d: usize, pca: &Embedding2d) -> Vec<f32> {
         edges.extend(row.iter().map(|(j, &w)| (i, j, w)));
     }
     // umap-learn scales every start to [0, 10] per axis.
-    let mut embedding = unit_box(pca.project(values));
+    let mut embedding = unit_box(start);
     embedding.iter_mut().for_each(|v| *v *= 10.0);
     layout(&mut embedding, &edges, (a, b));
     embedding
@@ -129,6 +129,11 @@ fn layout(embedding: &mut [f32], edges: &[(usize, usize, f32)], (a, b): (f32, f3
     let (mut next_sample, mut next_negative) = (per_sample.clone(), per_negative.clone());
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let clip = |g: f32| g.clamp(-4.0, 4.0);
+    // Point i minus point j, and its squared length.
+    let offset = |e: &[f32], i: usize, j: usize| {
+        let diff = [e[2 * i] - e[2 * j], e[2 * i + 1] - e[2 * j + 1]];
+        (diff, diff[0] * diff[0] + diff[1] * diff[1])
+    };
     for epoch in 0..EPOCHS {
         let alpha = 1.0 - epoch as f32 / EPOCHS as f32;
         let now = epoch as f64;
@@ -137,8 +142,7 @@ fn layout(embedding: &mut [f32], edges: &[(usize, usize, f32)], (a, b): (f32, f3
                 continue;
             }
             // Attraction along the edge, both ends.
-            let diff = [embedding[2 * i] - embedding[2 * j], embedding[2 * i + 1] - embedding[2 * j + 1]];
-            let d2 = diff[0] * diff[0] + diff[1] * diff[1];
+            let (diff, d2) = offset(embedding, i, j);
             let coeff = if d2 > 0.0 { -2.0 * a * b * d2.powf(b - 1.0) / (a * d2.powf(b) + 1.0) } else { 0.0 };
             for (c, delta) in diff.into_iter().enumerate() {
                 let g = clip(coeff * delta) * alpha;
@@ -149,9 +153,7 @@ fn layout(embedding: &mut [f32], edges: &[(usize, usize, f32)], (a, b): (f32, f3
             // Repulsion from random points, this end only.
             let negatives = ((now - next_negative[e]) / per_negative[e]) as usize;
             for _ in 0..negatives {
-                let m = rng.random_range(0..n);
-                let diff = [embedding[2 * i] - embedding[2 * m], embedding[2 * i + 1] - embedding[2 * m + 1]];
-                let d2 = diff[0] * diff[0] + diff[1] * diff[1];
+                let (diff, d2) = offset(embedding, i, rng.random_range(0..n));
                 // Coincident points have no direction to push along.
                 if d2 > 0.0 {
                     let coeff = 2.0 * b / ((0.001 + d2) * (a * d2.powf(b) + 1.0));
@@ -210,89 +212,60 @@ fn unit_box(mut flat: Vec<f32>) -> Vec<f32> {
     flat
 }
 
-/// A fitted 2-D projection.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Embedding2d {
-    /// Mean of the fitted points, `(d,)`.
-    pub mean: Vec<f64>,
-    /// The two principal axes, unit vectors `(d,)` each.
-    pub axes: [Vec<f64>; 2],
-    /// Share of the fitted points' variance along each axis.
-    pub explained: [f64; 2],
-    /// Lower corner of the fitted points' bounding box, in component units.
-    pub lo: [f64; 2],
-    /// Width of that box per axis (at least a tiny positive number).
-    pub width: [f64; 2],
+/// The first two principal-component coordinates `(N, 2)` of `(N, d)`
+/// row-major `values`, unscaled.
+fn principal_components(values: &[f32], d: usize) -> Vec<f32> {
+    let [first, second] = principal_axes(values, d);
+    let mean = column_mean(values, d);
+    let mut out = Vec::with_capacity(values.len() / d.max(1) * 2);
+    for row in values.chunks_exact(d.max(1)) {
+        for axis in [&first, &second] {
+            out.push(row.iter().zip(&mean).zip(axis).map(|((&v, m), a)| (f64::from(v) - m) * a).sum::<f64>() as f32);
+        }
+    }
+    out
 }
 
-impl Embedding2d {
-    /// Fits the projection on `(N, d)` row-major `values`.
-    pub fn fit(values: &[f32], d: usize) -> Self {
-        let n = values.len() / d.max(1);
-        let mut mean = vec![0.0; d];
-        for row in values.chunks_exact(d) {
-            for (m, &v) in mean.iter_mut().zip(row) {
-                *m += f64::from(v) / n.max(1) as f64;
-            }
+/// Per-column mean `(d,)` of `(N, d)` row-major values.
+fn column_mean(values: &[f32], d: usize) -> Vec<f64> {
+    let n = values.len() / d.max(1);
+    let mut mean = vec![0.0; d];
+    for row in values.chunks_exact(d.max(1)) {
+        for (m, &v) in mean.iter_mut().zip(row) {
+            *m += f64::from(v) / n.max(1) as f64;
         }
-        // Covariance (d x d), row-major.
-        let mut cov = vec![0.0; d * d];
-        let mut centred = vec![0.0; d];
-        for row in values.chunks_exact(d) {
-            for ((c, &v), m) in centred.iter_mut().zip(row).zip(&mean) {
-                *c = f64::from(v) - m;
-            }
-            for i in 0..d {
-                let ci = centred[i];
-                for (j, &cj) in centred.iter().enumerate().skip(i) {
-                    cov[i * d + j] += ci * cj;
-                }
-            }
+    }
+    mean
+}
+
+/// The two principal axes (unit vectors `(d,)`, orthogonal) of `(N, d)`
+/// row-major values.
+fn principal_axes(values: &[f32], d: usize) -> [Vec<f64>; 2] {
+    let n = values.len() / d.max(1);
+    let mean = column_mean(values, d);
+    // Covariance (d x d), row-major.
+    let mut cov = vec![0.0; d * d];
+    let mut centred = vec![0.0; d];
+    for row in values.chunks_exact(d.max(1)) {
+        for ((c, &v), m) in centred.iter_mut().zip(row).zip(&mean) {
+            *c = f64::from(v) - m;
         }
         for i in 0..d {
-            for j in i..d {
-                cov[i * d + j] /= n.max(1) as f64;
-                cov[j * d + i] = cov[i * d + j];
+            let ci = centred[i];
+            for (j, &cj) in centred.iter().enumerate().skip(i) {
+                cov[i * d + j] += ci * cj;
             }
         }
-        let total: f64 = (0..d).map(|i| cov[i * d + i]).sum::<f64>().max(1e-300);
-        let first = leading_eigenvector(&cov, d, None);
-        let second = leading_eigenvector(&cov, d, Some(&first));
-        let variance = |axis: &[f64]| dot(axis, &mat_vec(&cov, d, axis));
-        let explained = [variance(&first) / total, variance(&second) / total];
-        let mut embedding = Self { mean, axes: [first, second], explained, lo: [0.0; 2], width: [1.0; 2] };
-        let raw = embedding.components(values);
-        for a in 0..2 {
-            let axis = raw.iter().skip(a).step_by(2);
-            let (lo, hi) = axis.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
-            if lo.is_finite() {
-                embedding.lo[a] = lo;
-                embedding.width[a] = (hi - lo).max(1e-12);
-            }
+    }
+    for i in 0..d {
+        for j in i..d {
+            cov[i * d + j] /= n.max(1) as f64;
+            cov[j * d + i] = cov[i * d + j];
         }
-        embedding
     }
-
-    /// Principal-component coordinates `(N, 2)` of `(N, d)` values, unscaled.
-    fn components(&self, values: &[f32]) -> Vec<f64> {
-        let d = self.mean.len();
-        let mut out = Vec::with_capacity(values.len() / d.max(1) * 2);
-        for row in values.chunks_exact(d.max(1)) {
-            for axis in &self.axes {
-                out.push(row.iter().zip(&self.mean).zip(axis).map(|((&v, m), a)| (f64::from(v) - m) * a).sum());
-            }
-        }
-        out
-    }
-
-    /// Unit-box coordinates `(N, 2)` of `(N, d)` values (the fitted points fall
-    /// in `[0, 1]^2`, other points may fall outside).
-    pub fn project(&self, values: &[f32]) -> Vec<f32> {
-        self.components(values)
-            .chunks_exact(2)
-            .flat_map(|c| [0, 1].map(|a| ((c[a] - self.lo[a]) / self.width[a]) as f32))
-            .collect()
-    }
+    let first = leading_eigenvector(&cov, d, None);
+    let second = leading_eigenvector(&cov, d, Some(&first));
+    [first, second]
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -352,16 +325,16 @@ mod tests {
             let (u, w, z) = (a, 0.2 * b, 0.05 * c);
             values.extend([5.0 + (u + z) / 2f32.sqrt(), -3.0 + (u - z) / 2f32.sqrt(), 1.0 + w]);
         }
-        let e = Embedding2d::fit(&values, 3);
+        let axes = principal_axes(&values, 3);
         let s = 1.0 / 2f64.sqrt();
-        assert!((e.axes[0][0] - s).abs() < 1e-6 && (e.axes[0][1] - s).abs() < 1e-6, "{:?}", e.axes[0]);
-        assert!(e.axes[1][2].abs() > 1.0 - 1e-6, "{:?}", e.axes[1]);
-        assert!(dot(&e.axes[0], &e.axes[1]).abs() < 1e-9);
-        assert!(e.explained[0] > e.explained[1] && e.explained[0] + e.explained[1] <= 1.0 + 1e-12);
-        // The fitted points fill the unit box.
-        let p = e.project(&values);
-        let (lo, hi) = p.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
-        assert!(lo.abs() < 1e-5 && (hi - 1.0).abs() < 1e-5, "{lo} {hi}");
+        assert!((axes[0][0] - s).abs() < 1e-6 && (axes[0][1] - s).abs() < 1e-6, "{:?}", axes[0]);
+        assert!(axes[1][2].abs() > 1.0 - 1e-6, "{:?}", axes[1]);
+        assert!(dot(&axes[0], &axes[1]).abs() < 1e-9);
+        // The components are centred, the first spread the most.
+        let p = principal_components(&values, 3);
+        let spread = |a: usize| p.iter().skip(a).step_by(2).map(|v| v * v).sum::<f32>();
+        let mean = p.iter().step_by(2).sum::<f32>() / 600.0;
+        assert!(mean.abs() < 1e-4 && spread(0) > 10.0 * spread(1), "{mean}");
     }
 
     /// Two tight clouds in 8-D, far apart, `n` points each.
