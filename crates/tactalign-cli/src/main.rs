@@ -381,6 +381,10 @@ enum Command {
         /// pivoting and `thumb,index,middle` for insertion.
         #[arg(long, value_delimiter = ',', value_parser = parse_finger)]
         fingers: Vec<Finger>,
+        /// Frames of proprioception the policy reads, one control period apart
+        /// (1: the current frame only, as ACT).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
+        history: u16,
         #[command(flatten)]
         run: RunArgs,
     },
@@ -793,7 +797,7 @@ fn no_cotrain(dir: &Path, task: Task, embodiment: Embodiment) -> String {
 fn train_policy_command(
     w: &mut impl Write,
     data: &Path,
-    (task, variant, fingers): (Task, Variant, &[Finger]),
+    (task, variant, fingers, history): (Task, Variant, &[Finger], usize),
     [robot_latents, human_latents, robot_encoder]: [Option<PathBuf>; 3],
     run: &RunArgs,
 ) -> anyhow::Result<()> {
@@ -805,7 +809,7 @@ fn train_policy_command(
         let spec: PolicySpec = tactalign_models::fs::read_json(&path)?;
         (spec.policy, spec.fingers)
     } else {
-        let mut cfg = PolicyConfig::preset(run.preset);
+        let mut cfg = PolicyConfig { history, ..PolicyConfig::preset(run.preset) };
         run.apply(&mut cfg.train);
         (cfg, fingers.to_vec())
     };
@@ -1070,10 +1074,20 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             eval_alignment_command(w, flows, inputs, &report, (samples, seeds, embedding), force, device)
         }
         Command::Sensitivity(args) => sensitivity::sensitivity_command(w, &args),
-        Command::TrainPolicy { data, task, variant, robot_latents, robot_encoder, human_latents, fingers, run } => {
+        Command::TrainPolicy {
+            data,
+            task,
+            variant,
+            robot_latents,
+            robot_encoder,
+            human_latents,
+            fingers,
+            history,
+            run,
+        } => {
             let fingers = if fingers.is_empty() { Finger::ALL.to_vec() } else { fingers };
             let given = [robot_latents, human_latents, robot_encoder];
-            train_policy_command(w, &data, (task, variant, &fingers), given, &run)
+            train_policy_command(w, &data, (task, variant, &fingers, usize::from(history)), given, &run)
         }
         Command::EvalPolicy { policy, report, rollouts, seed, robot_encoder, expert, device } => {
             let rollouts = Rollouts { count: rollouts, seed, expert };

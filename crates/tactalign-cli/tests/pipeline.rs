@@ -315,7 +315,8 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
         let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
         assert!(out.status.success() && text.contains(&format!("pivoting {variant} policy")), "{text}");
     }
-    // The paper's pivoting inputs: the index fingertip alone.
+    // The paper's pivoting inputs: the index fingertip alone (here with a
+    // history of three frames of its position and the wrist rotation).
     let out = tactalign(
         &[
             "train-policy",
@@ -327,6 +328,8 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
             "full",
             "--fingers",
             "index",
+            "--history",
+            "3",
             "--robot-latents",
             "co_robot.safetensors",
             "--human-latents",
@@ -342,7 +345,8 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     let config =
         std::fs::read_to_string(cwd.join("policy_index/checkpoints/last/pretrained_model/config.json")).unwrap();
     let config: serde_json::Value = serde_json::from_str(&config).unwrap();
-    assert_eq!((config["fingers"].clone(), config["proprio_dim"].clone()), (serde_json::json!(["index"]), 6.into()));
+    assert_eq!((config["fingers"].clone(), config["proprio_dim"].clone()), (serde_json::json!(["index"]), 18.into()));
+    ok(&["eval-policy", "--report", "report_index", "--rollouts", "1", "--policy", "policy_index"], cwd);
     let mut args = vec!["eval-policy", "--report", "report", "--rollouts", "1", "--expert"];
     let dirs: Vec<String> =
         ["robot_only", "no_tactile", "no_alignment", "full"].map(|v| format!("policy_{v}")).to_vec();

@@ -16,6 +16,12 @@ use crate::train::TrainConfig;
 pub struct PolicyConfig {
     /// Actions per predicted chunk (SPEC 1.6: 32), at the task's control rate.
     pub chunk: usize,
+    /// Frames of proprioception the policy reads, one control period apart,
+    /// newest first (1, every preset's: the current frame only, as ACT). More
+    /// lets it see where it has been moving; tactile latents stay the current
+    /// frame's.
+    #[serde(default = "current_frame_only")]
+    pub history: usize,
     /// Transformer width.
     pub d_model: usize,
     /// Attention heads.
@@ -37,6 +43,10 @@ pub struct PolicyConfig {
     pub train: TrainConfig,
 }
 
+fn current_frame_only() -> usize {
+    1
+}
+
 impl PolicyConfig {
     /// The named preset.
     pub fn preset(preset: Preset) -> Self {
@@ -55,6 +65,7 @@ impl PolicyConfig {
         };
         let act = Self {
             chunk: 32,
+            history: 1,
             d_model: 64,
             n_heads: 4,
             ff_mult: 4,
@@ -100,6 +111,7 @@ impl PolicyConfig {
     pub fn validate(&self) -> Result<()> {
         for (name, value) in [
             ("chunk", self.chunk),
+            ("history", self.history),
             ("d_model", self.d_model),
             ("n_heads", self.n_heads),
             ("ff_mult", self.ff_mult),

@@ -4,7 +4,9 @@
 //! - observation at `t`, for the policy's fingertips `F` (sensor slots):
 //!   their tactile latents (windows ending at `t`), their (Savitzky–Golay smoothed)
 //!   positions `[F * 3]` and, for wrist tasks, the wrist rotation vector `[3]`
-//!   (the light bulb's wrist stays still: positions only);
+//!   (the light bulb's wrist stays still: positions only); with a history of `H`
+//!   frames, the proprioception of `t, t - s, .., t - (H - 1) s` (edge-padded at
+//!   the episode's start), newest first;
 //! - actions at `t, t + s, .., t + (C - 1) s`, where `s = fps / control_hz` frames
 //!   is one control period (human 3, robot 10 at 10 Hz), so that a chunk spans the
 //!   same time for both embodiments; steps past the episode's end repeat its last
@@ -41,8 +43,8 @@ pub struct Source<'a> {
 pub struct Samples {
     /// `N`.
     pub len: usize,
-    /// `(N, P)`: fingertip positions (m) and, for wrist tasks, the wrist rotation
-    /// vector (rad).
+    /// `(N, H * P)`: fingertip positions (m) and, for wrist tasks, the wrist
+    /// rotation vector (rad), of `H` frames newest first.
     pub proprio: Vec<f32>,
     /// `(N, F * d)` tactile latents, empty without tactile input.
     pub tactile: Vec<f32>,
@@ -63,8 +65,8 @@ impl Samples {
     }
 }
 
-/// Proprioception width for `fingers` fingertips: `F * 3`, plus the wrist rotation
-/// vector's 3 for wrist tasks.
+/// Proprioception width of one frame for `fingers` fingertips: `F * 3`, plus the
+/// wrist rotation vector's 3 for wrist tasks.
 pub fn proprio_dim(task: Task, fingers: usize) -> usize {
     fingers * 3 + if task.has_wrist() { 3 } else { 0 }
 }
@@ -191,10 +193,24 @@ pub fn slots_of(sensor: &SensorLayout, fingers: &[Finger]) -> std::result::Resul
     fingers.iter().map(|f| sensor.fingers.iter().position(|h| h == f).ok_or(*f)).collect()
 }
 
+/// The frames of a history of `history` frames `stride` apart, newest first,
+/// for frame `t`: `t, t - stride, ..`, the episode's first frame where they
+/// would fall before it.
+pub fn history_frames(t: usize, history: usize, stride: usize) -> impl Iterator<Item = usize> {
+    (0..history).map(move |h| t.saturating_sub(h * stride))
+}
+
 /// The samples of `source`'s demonstrations of `task` (see the module docs) for the
-/// fingertips in sensor `slots`, wrist rotations right-multiplied by `shift`
-/// (identity for the robot).
-pub fn samples(source: &Source<'_>, task: Task, slots: &[usize], chunk: usize, shift: Quat) -> Result<Samples> {
+/// fingertips in sensor `slots`, with `(chunk, history)` frames of actions and
+/// proprioception, wrist rotations right-multiplied by `shift` (identity for the
+/// robot).
+pub fn samples(
+    source: &Source<'_>,
+    task: Task,
+    slots: &[usize],
+    (chunk, history): (usize, usize),
+    shift: Quat,
+) -> Result<Samples> {
     let spec = source.dataset.spec();
     let stride = frame_stride(spec.fps, task.control_hz());
     let wrist_task = task.has_wrist();
@@ -218,14 +234,20 @@ pub fn samples(source: &Source<'_>, task: Task, slots: &[usize], chunk: usize, s
         let processed = process_episode(spec, episode, &signal);
         let actions = &episode.columns().action;
         let frames = episode.len();
+        let proprio: Vec<Vec<f32>> = (0..frames)
+            .map(|t| {
+                let positions = processed.fingertip_pos.row(t).unwrap_or_default();
+                let mut row: Vec<f32> = slots.iter().flat_map(|&k| positions[3 * k..3 * k + 3].to_vec()).collect();
+                if wrist_task {
+                    let wrist = processed.wrist_pose.row(t).unwrap_or_default();
+                    row.extend(shift_rotation(&wrist[3..6], shift));
+                }
+                row
+            })
+            .collect();
         for t in 0..frames {
-            let positions = processed.fingertip_pos.row(t).unwrap_or_default();
-            for &k in slots {
-                out.proprio.extend_from_slice(&positions[3 * k..3 * k + 3]);
-            }
-            if wrist_task {
-                let wrist = processed.wrist_pose.row(t).unwrap_or_default();
-                out.proprio.extend(shift_rotation(&wrist[3..6], shift));
+            for past in history_frames(t, history, stride) {
+                out.proprio.extend_from_slice(&proprio[past]);
             }
             if let Some(rows) = &rows {
                 rows.push(e, t, slots, &mut out.tactile)?;
@@ -250,6 +272,13 @@ pub fn samples(source: &Source<'_>, task: Task, slots: &[usize], chunk: usize, s
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn history_runs_back_one_stride_at_a_time_and_stops_at_the_start() {
+        assert_eq!(history_frames(25, 3, 10).collect::<Vec<_>>(), [25, 15, 5]);
+        assert_eq!(history_frames(12, 3, 10).collect::<Vec<_>>(), [12, 2, 0]);
+        assert_eq!(history_frames(4, 1, 10).collect::<Vec<_>>(), [4]);
+    }
 
     #[test]
     fn strides_are_one_control_period() {

@@ -141,7 +141,8 @@ pub struct PolicySpec {
     pub fingers: Vec<Finger>,
     /// Tactile latent dimension `d`; 0 without tactile input.
     pub latent_dim: usize,
-    /// Proprioception width `P`: `F * 3`, plus 3 for wrist tasks.
+    /// Proprioception width `P`: `H * (F * 3)`, plus `H * 3` for wrist tasks
+    /// (`H`, the history, is `policy.history`).
     pub proprio_dim: usize,
     /// Quaternion `[x, y, z, w]` right-multiplied onto human wrist rotations.
     pub wrist_shift: [f32; 4],
@@ -272,7 +273,7 @@ pub fn train_policy(
     }
     for (source, shift) in [(inputs.robot, Quat::IDENTITY), (inputs.human, shift)] {
         let Some(source) = source else { continue };
-        let s = samples(&source, task, &finger_slots(&source, fingers)?, cfg.chunk, shift)?;
+        let s = samples(&source, task, &finger_slots(&source, fingers)?, (cfg.chunk, cfg.history), shift)?;
         counts.insert(source.dataset.spec().embodiment.name().to_string(), s.len);
         paths.push(source.path.to_path_buf());
         paths.extend(source.latents.map(|(_, p)| p.to_path_buf()));
@@ -284,7 +285,7 @@ pub fn train_policy(
     let first = main.dataset.spec();
     let latent_dim = main.latents.map_or(0, |(l, _)| l.dim);
     let dims = ActDims {
-        proprio: proprio_dim(task, fingers.len()),
+        proprio: cfg.history * proprio_dim(task, fingers.len()),
         fingers: if latent_dim > 0 { fingers.len() } else { 0 },
         latent: latent_dim,
         action: first.action_dim(),
@@ -365,6 +366,19 @@ impl Policy {
         let dir = checkpoint::resolve_pretrained(path)?;
         let spec: PolicySpec = read_json(&dir.join(CONFIG_FILE))?;
         spec.policy.validate()?;
+        let per_frame = proprio_dim(spec.task, spec.fingers.len());
+        if spec.proprio_dim != spec.policy.history * per_frame {
+            return Err(ModelError::Input {
+                reason: format!(
+                    "proprio_dim {} is not policy.history {} x {per_frame} (the {} fingertips' positions{})",
+                    spec.proprio_dim,
+                    spec.policy.history,
+                    spec.fingers.len(),
+                    if spec.task.has_wrist() { " and the wrist rotation" } else { "" }
+                ),
+                path: dir.join(CONFIG_FILE),
+            });
+        }
         let norm: PolicyNorm = read_json(&dir.join(NORMALIZATION_FILE))?;
         let action = spec.action_names.len();
         let tactile_ok = norm.tactile.as_ref().map_or(spec.latent_dim == 0, |t| t.mean.len() == spec.latent_dim);
@@ -402,8 +416,8 @@ impl Policy {
 
     /// The chunk of `C` actions `(C, A)` row-major for one observation: `proprio`
     /// `[P]` (the policy's fingertip positions, the wrist rotation vector for wrist
-    /// tasks) and, for
-    /// tactile policies, their latents `[F * d]`.
+    /// tasks, of each history frame newest first) and, for tactile policies, their
+    /// latents `[F * d]`.
     pub fn act(&self, proprio: &[f32], tactile: Option<&[f32]>) -> Vec<f32> {
         let p = self.norm.proprio.apply(proprio);
         let proprio = Tensor::<2>::from_data(TensorData::new(p, [1, self.spec.proprio_dim]), &self.device);

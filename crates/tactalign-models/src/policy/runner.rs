@@ -2,11 +2,11 @@
 //!
 //! [`PolicyRunner::observe`] takes every skin frame (100 fps); it post-processes
 //! the tactile counts as the training data were (session baseline subtracted,
-//! clamped) and keeps the last 0.1 s. [`PolicyRunner::next_action`] runs at the
-//! control rate: when the chunk queue is empty it encodes the windows of the
-//! policy's fingertips,
-//! runs the policy and queues the first `actions_per_chunk` actions of the chunk
-//! (SPEC 1.6: pivoting 4, insertion 2, lid closing 8, light bulb 12).
+//! clamped) and keeps the last 0.1 s, and the proprioception of as many frames as
+//! the policy's history spans. [`PolicyRunner::next_action`] runs at the control
+//! rate: when the chunk queue is empty it encodes the windows of the policy's
+//! fingertips, runs the policy and queues the first `actions_per_chunk` actions
+//! of the chunk (SPEC 1.6: pivoting 4, insertion 2, lid closing 8, light bulb 12).
 
 use std::collections::VecDeque;
 
@@ -17,7 +17,7 @@ use tactalign_sim::env::Frame;
 use crate::encoder::Encoder;
 use crate::error::{ModelError, Result};
 use crate::policy::Policy;
-use crate::policy::data::slots_of;
+use crate::policy::data::{frame_stride, history_frames, slots_of};
 
 /// A policy running on one robot, with its tactile history and chunk queue.
 pub struct PolicyRunner<'a> {
@@ -31,7 +31,12 @@ pub struct PolicyRunner<'a> {
     window: usize,
     /// Post-processed tactile frames `[K * n * 3]`, newest last, at most `window`.
     history: VecDeque<Vec<f32>>,
-    proprio: Vec<f32>,
+    /// Proprioception of one frame `[P / H]`, newest last, at most `proprio_frames`.
+    proprio: VecDeque<Vec<f32>>,
+    /// Frames the policy's proprioception history spans.
+    proprio_frames: usize,
+    /// Frames per control period.
+    stride: usize,
     queue: VecDeque<Vec<f32>>,
 }
 
@@ -73,6 +78,7 @@ impl<'a> PolicyRunner<'a> {
             reason: format!("the robot sensor has no {} fingertip", f.name()),
         })?;
         let fps = Embodiment::Robot.default_fps();
+        let stride = frame_stride(fps, policy.spec.task.control_hz());
         Ok(Self {
             policy,
             encoder: encoder.filter(|_| policy.network().uses_tactile()),
@@ -82,7 +88,9 @@ impl<'a> PolicyRunner<'a> {
             slots,
             window: window_frames(fps),
             history: VecDeque::new(),
-            proprio: Vec::new(),
+            proprio: VecDeque::new(),
+            proprio_frames: (policy.spec.policy.history - 1) * stride + 1,
+            stride,
             queue: VecDeque::new(),
         })
     }
@@ -107,13 +115,15 @@ impl<'a> PolicyRunner<'a> {
             self.history.pop_front();
         }
         self.history.push_back(processed);
-        self.proprio.clear();
-        for &k in &self.slots {
-            self.proprio.extend_from_slice(&frame.fingertip_pos[3 * k..3 * k + 3]);
-        }
+        let mut proprio: Vec<f32> =
+            self.slots.iter().flat_map(|&k| frame.fingertip_pos[3 * k..3 * k + 3].to_vec()).collect();
         if self.policy.spec.task.has_wrist() {
-            self.proprio.extend_from_slice(&frame.wrist_pose[3..6]);
+            proprio.extend_from_slice(&frame.wrist_pose[3..6]);
         }
+        if self.proprio.len() == self.proprio_frames {
+            self.proprio.pop_front();
+        }
+        self.proprio.push_back(proprio);
         Ok(())
     }
 
@@ -142,6 +152,7 @@ impl<'a> PolicyRunner<'a> {
     pub fn reset(&mut self, baseline: &[f32]) {
         self.baseline = baseline.to_vec();
         self.history.clear();
+        self.proprio.clear();
         self.queue.clear();
     }
 
@@ -158,6 +169,13 @@ impl<'a> PolicyRunner<'a> {
             }
             encoder.encode_windows(&windows)
         });
-        self.policy.act(&self.proprio, tactile.as_deref())
+        // Newest first, one control period apart; the oldest frame seen where the
+        // history reaches back before the episode (edge padding, as in training).
+        let newest = self.proprio.len() - 1;
+        let policy = &self.policy.spec.policy;
+        let proprio: Vec<f32> = history_frames(newest, policy.history, self.stride)
+            .flat_map(|i| self.proprio[i].iter().copied())
+            .collect();
+        self.policy.act(&proprio, tactile.as_deref())
     }
 }
