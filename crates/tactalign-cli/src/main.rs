@@ -630,8 +630,9 @@ fn reflow_command(w: &mut impl Write, teacher_path: &Path, human: &Path, run: &R
     let mut train = FlowConfig::preset(run.preset).train;
     run.apply(&mut train);
     let started = std::time::Instant::now();
-    let flow = train_reflow(&teacher, [teacher_path, human], &read_latents(human)?, &train, &run.out, run.resume, &device)
-        .with_context(|| format!("cannot train the reflow in {}", run.out.display()))?;
+    let flow =
+        train_reflow(&teacher, [teacher_path, human], &read_latents(human)?, &train, &run.out, run.resume, &device)
+            .with_context(|| format!("cannot train the reflow in {}", run.out.display()))?;
     writeln!(
         w,
         "reflowed on {} couplings ({} Euler steps of the teacher, {} training steps) in {:.1} s",

@@ -103,7 +103,17 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
 
     // Reflow: a second flow on the first one's coupling of the glove latents.
     let printed = ok(
-        &["reflow", "--flow", "flow", "--human-latents", "lat_human.safetensors", "--preset", "tiny", "--out", "reflow"],
+        &[
+            "reflow",
+            "--flow",
+            "flow",
+            "--human-latents",
+            "lat_human.safetensors",
+            "--preset",
+            "tiny",
+            "--out",
+            "reflow",
+        ],
         cwd,
     );
     assert!(printed.contains("reflowed on") && printed.contains("10 Euler steps of the teacher"), "{printed}");

@@ -67,7 +67,7 @@ fn main() {
     }
     let device = Device::flex();
     let identity = Standardizer { mean: vec![0.0; LATENT], std: vec![1.0; LATENT] };
-    let spec = FlowSpec { latent_dim: LATENT, inputs: Default::default(), n_pairs: 0, flow: cfg };
+    let spec = FlowSpec { latent_dim: LATENT, inputs: Default::default(), n_pairs: 0, reflow_of: None, flow: cfg };
     let flow = Flow::init(spec, identity, &device);
     let latents: Vec<f32> = (0..4 * LATENT).map(|i| ((i % 37) as f32 - 18.0) / 10.0).collect();
     for steps in [100, 16, 8, 4, 2, 1] {

@@ -77,7 +77,7 @@ fn main() {
     let policy = Policy::init(spec, norm, &device);
     let flow_cfg = FlowConfig::preset(Preset::Default);
     let steps = flow_cfg.euler_steps;
-    let flow_spec = FlowSpec { latent_dim: d, inputs: Default::default(), n_pairs: 0, flow: flow_cfg };
+    let flow_spec = FlowSpec { latent_dim: d, inputs: Default::default(), n_pairs: 0, reflow_of: None, flow: flow_cfg };
     let flow = Flow::init(flow_spec, identity(d), &device);
 
     // Robot path: a fresh queue every time, so every call runs encoder and policy.

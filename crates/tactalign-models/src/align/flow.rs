@@ -20,10 +20,10 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use burn::module::Module;
-use indicatif::{ProgressBar, ProgressStyle};
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::silu;
 use burn::tensor::{Device, Tensor, TensorData};
+use indicatif::{ProgressBar, ProgressStyle};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -508,9 +508,7 @@ mod tests {
         };
         let latents = |values| Latents { dim: 2, values, index: (0..n).map(at).collect(), metadata: HashMap::new() };
         let (h, r) = (latents(cloud(&mut rng, -3.0)), latents(cloud(&mut rng, 3.0)));
-        let pairs = (0..n)
-            .map(|i| Pair { human: at(i), robot: at(rng.random_range(0..n)), similarity: 0.0 })
-            .collect();
+        let pairs = (0..n).map(|i| Pair { human: at(i), robot: at(rng.random_range(0..n)), similarity: 0.0 }).collect();
         (h, r, Pairs { pairs, counts: Default::default() })
     }
 
@@ -524,7 +522,7 @@ mod tests {
         let path = dir.path();
         let teacher = train_flow(&h, &r, &pairs, [path; 3], &cfg, &path.join("teacher"), false, &device).unwrap();
         // One step at a vanishing rate (weights move by 1e-30): the reflow is its teacher.
-        let still = TrainConfig { steps: 1, lr: 1e-30, min_lr: 0.0, warmup_steps: 0, save_every: 1, ..cfg.train.clone() };
+        let still = TrainConfig { steps: 1, lr: 1e-30, min_lr: 0.0, warmup_steps: 0, save_every: 1, ..cfg.train };
         let copy = train_reflow(&teacher, [path; 2], &h, &still, &path.join("copy"), false, &device).unwrap();
         assert_eq!(copy.align_values(&h.values, 10), teacher.align_values(&h.values, 10));
         assert_eq!(copy.spec.reflow_of.as_deref(), Some(path));
