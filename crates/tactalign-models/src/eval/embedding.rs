@@ -65,12 +65,12 @@ pub fn embed(sets: &[&[f32]], d: usize, method: Method) -> Vec<Vec<f32>> {
     let all = sets.concat();
     let n = all.len() / d.max(1);
     let pca = principal_components(&all, d);
-    let flat = match method {
+    let flat: Vec<f64> = match method {
         // UMAP needs more points than neighbours.
-        Method::Umap if n > NEIGHBOURS => umap(&all, d, pca),
+        Method::Umap if n > NEIGHBOURS => umap(&all, d, unit_box(&pca)).into_iter().map(f64::from).collect(),
         _ => pca,
     };
-    let flat = unit_box(flat);
+    let flat = unit_box(&flat);
     let mut out = Vec::with_capacity(sets.len());
     let mut start = 0;
     for set in sets {
@@ -82,7 +82,7 @@ pub fn embed(sets: &[&[f32]], d: usize, method: Method) -> Vec<Vec<f32>> {
 }
 
 /// UMAP coordinates `(n, 2)` of `(n, d)` values (`n > NEIGHBOURS`), started
-/// from their principal components `start` `(n, 2)`.
+/// from their principal components `start` `(n, 2)` in the unit box.
 fn umap(values: &[f32], d: usize, start: Vec<f32>) -> Vec<f32> {
     let n = values.len() / d;
     let (indices, distances) = nearest_neighbours(values, d, NEIGHBOURS);
@@ -103,7 +103,7 @@ fn umap(values: &[f32], d: usize, start: Vec<f32>) -> Vec<f32> {
         edges.extend(row.iter().map(|(j, &w)| (i, j, w)));
     }
     // umap-learn scales every start to [0, 10] per axis.
-    let mut embedding = unit_box(start);
+    let mut embedding = start;
     embedding.iter_mut().for_each(|v| *v *= 10.0);
     layout(&mut embedding, &edges, (a, b));
     embedding
@@ -200,34 +200,35 @@ fn nearest_neighbours(values: &[f32], d: usize, k: usize) -> (Vec<u32>, Vec<f32>
 
 /// `(n, 2)` coordinates shifted and scaled per axis so that their finite points
 /// fill `[0, 1]^2`.
-fn unit_box(mut flat: Vec<f32>) -> Vec<f32> {
+fn unit_box(flat: &[f64]) -> Vec<f32> {
+    let mut out = vec![0.0; flat.len()];
     for a in 0..2 {
         let axis = flat.iter().skip(a).step_by(2).filter(|v| v.is_finite());
-        let (lo, hi) = axis.fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
-        if lo.is_finite() {
-            let width = (hi - lo).max(1e-12);
-            flat.iter_mut().skip(a).step_by(2).for_each(|v| *v = (*v - lo) / width);
-        }
-    }
-    flat
-}
-
-/// The first two principal-component coordinates `(N, 2)` of `(N, d)`
-/// row-major `values`, unscaled.
-fn principal_components(values: &[f32], d: usize) -> Vec<f32> {
-    let [first, second] = principal_axes(values, d);
-    let mean = column_mean(values, d);
-    let mut out = Vec::with_capacity(values.len() / d.max(1) * 2);
-    for row in values.chunks_exact(d.max(1)) {
-        for axis in [&first, &second] {
-            out.push(row.iter().zip(&mean).zip(axis).map(|((&v, m), a)| (f64::from(v) - m) * a).sum::<f64>() as f32);
+        let (lo, hi) = axis.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+        let (lo, width) = if lo.is_finite() { (lo, (hi - lo).max(1e-12)) } else { (0.0, 1.0) };
+        for (o, v) in out.iter_mut().zip(flat).skip(a).step_by(2) {
+            *o = ((v - lo) / width) as f32;
         }
     }
     out
 }
 
-/// Per-column mean `(d,)` of `(N, d)` row-major values.
-fn column_mean(values: &[f32], d: usize) -> Vec<f64> {
+/// The first two principal-component coordinates `(N, 2)` of `(N, d)`
+/// row-major `values`, unscaled.
+fn principal_components(values: &[f32], d: usize) -> Vec<f64> {
+    let (mean, [first, second]) = principal_axes(values, d);
+    let mut out = Vec::with_capacity(values.len() / d.max(1) * 2);
+    for row in values.chunks_exact(d.max(1)) {
+        for axis in [&first, &second] {
+            out.push(row.iter().zip(&mean).zip(axis).map(|((&v, m), a)| (f64::from(v) - m) * a).sum());
+        }
+    }
+    out
+}
+
+/// The mean `(d,)` and the two principal axes (unit vectors `(d,)`, orthogonal)
+/// of `(N, d)` row-major values.
+fn principal_axes(values: &[f32], d: usize) -> (Vec<f64>, [Vec<f64>; 2]) {
     let n = values.len() / d.max(1);
     let mut mean = vec![0.0; d];
     for row in values.chunks_exact(d.max(1)) {
@@ -235,14 +236,6 @@ fn column_mean(values: &[f32], d: usize) -> Vec<f64> {
             *m += f64::from(v) / n.max(1) as f64;
         }
     }
-    mean
-}
-
-/// The two principal axes (unit vectors `(d,)`, orthogonal) of `(N, d)`
-/// row-major values.
-fn principal_axes(values: &[f32], d: usize) -> [Vec<f64>; 2] {
-    let n = values.len() / d.max(1);
-    let mean = column_mean(values, d);
     // Covariance (d x d), row-major.
     let mut cov = vec![0.0; d * d];
     let mut centred = vec![0.0; d];
@@ -265,7 +258,7 @@ fn principal_axes(values: &[f32], d: usize) -> [Vec<f64>; 2] {
     }
     let first = leading_eigenvector(&cov, d, None);
     let second = leading_eigenvector(&cov, d, Some(&first));
-    [first, second]
+    (mean, [first, second])
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -325,15 +318,15 @@ mod tests {
             let (u, w, z) = (a, 0.2 * b, 0.05 * c);
             values.extend([5.0 + (u + z) / 2f32.sqrt(), -3.0 + (u - z) / 2f32.sqrt(), 1.0 + w]);
         }
-        let axes = principal_axes(&values, 3);
+        let (_, axes) = principal_axes(&values, 3);
         let s = 1.0 / 2f64.sqrt();
         assert!((axes[0][0] - s).abs() < 1e-6 && (axes[0][1] - s).abs() < 1e-6, "{:?}", axes[0]);
         assert!(axes[1][2].abs() > 1.0 - 1e-6, "{:?}", axes[1]);
         assert!(dot(&axes[0], &axes[1]).abs() < 1e-9);
         // The components are centred, the first spread the most.
         let p = principal_components(&values, 3);
-        let spread = |a: usize| p.iter().skip(a).step_by(2).map(|v| v * v).sum::<f32>();
-        let mean = p.iter().step_by(2).sum::<f32>() / 600.0;
+        let spread = |a: usize| p.iter().skip(a).step_by(2).map(|v| v * v).sum::<f64>();
+        let mean = p.iter().step_by(2).sum::<f64>() / 600.0;
         assert!(mean.abs() < 1e-4 && spread(0) > 10.0 * spread(1), "{mean}");
     }
 
