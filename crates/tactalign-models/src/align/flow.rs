@@ -23,7 +23,7 @@ use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::silu;
 use burn::tensor::{Device, Tensor, TensorData};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -36,7 +36,7 @@ use crate::error::{ModelError, Result};
 use crate::fs::read_json;
 use crate::latents::Latents;
 use crate::norm::Standardizer;
-use crate::train::{Batches, Objective, StepOutput, TrainConfig, fit, gather_rows};
+use crate::train::{Batches, Objective, StepOutput, TrainConfig, fit, gather_rows, progress_bar};
 
 /// File of the latent standardisation in `pretrained_model/`.
 pub const STANDARDIZER_FILE: &str = "standardizer.json";
@@ -323,7 +323,7 @@ pub fn train_reflow(
     let cfg = FlowConfig { train: train.clone(), ..teacher.spec.flow.clone() };
     cfg.validate()?;
     let h = teacher.std.apply(&human.values);
-    let bar = latents_bar(human.len(), "reflow coupling");
+    let bar = progress_bar(human.len(), "reflow coupling", "latents");
     let r = teacher.integrate(&h, teacher.spec.flow.euler_steps, &bar);
     bar.finish_and_clear();
     let data = PairedLatents { dim: human.dim, h, r };
@@ -363,18 +363,6 @@ fn fit_flow(
     };
     let field = fit(field, data, None, &artifacts, &cfg.train, run, resume)?;
     Ok(Flow { spec, std, field: field.valid(), device: device.clone() })
-}
-
-/// A progress bar over `n` latents.
-fn latents_bar(n: usize, prefix: &'static str) -> ProgressBar {
-    let bar = ProgressBar::new(n as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} latents ({per_sec}, eta {eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(prefix);
-    bar
 }
 
 /// A trained flow, ready to align.
@@ -421,7 +409,12 @@ impl Flow {
     /// Carries glove latents `(N, d)` row-major into the robot latent space with
     /// `steps` Euler steps.
     pub fn align_values(&self, values: &[f32], steps: usize) -> Vec<f32> {
-        let mut out = self.integrate(&self.std.apply(values), steps, &ProgressBar::hidden());
+        self.carry(values, steps, &ProgressBar::hidden())
+    }
+
+    /// [`Self::align_values`], counting the latents on `bar`.
+    fn carry(&self, values: &[f32], steps: usize, bar: &ProgressBar) -> Vec<f32> {
+        let mut out = self.integrate(&self.std.apply(values), steps, bar);
         self.std.unapply_in_place(&mut out);
         out
     }
@@ -474,10 +467,9 @@ impl Flow {
     /// Euler steps, with a progress bar.
     pub fn align(&self, latents: &Latents, path: &Path) -> Result<Latents> {
         self.check_dim(latents, path)?;
-        let bar = latents_bar(latents.len(), "align");
+        let bar = progress_bar(latents.len(), "align", "latents");
         let mut out = latents.clone();
-        out.values = self.integrate(&self.std.apply(&latents.values), self.spec.flow.euler_steps, &bar);
-        self.std.unapply_in_place(&mut out.values);
+        out.values = self.carry(&latents.values, self.spec.flow.euler_steps, &bar);
         bar.finish_and_clear();
         out.metadata.insert("aligned".into(), "true".into());
         Ok(out)

@@ -18,6 +18,21 @@ use crate::error::{ModelError, Result};
 use crate::fs::{create_dir, write_atomic};
 use crate::train::{TrainConfig, lr_at};
 
+/// The project's progress bar over `len` `unit`s, labelled `prefix` (with the
+/// bar's message, for example the loss, after the count).
+pub fn progress_bar(len: usize, prefix: &'static str, unit: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{prefix}} [{{bar:30}}] {{pos}}/{{len}} {unit} {{msg}} ({{per_sec}}, eta {{eta}})"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(prefix);
+    bar
+}
+
 /// The loss of one batch and its named parts for the log.
 pub struct StepOutput {
     /// Scalar loss to minimise, shape `[1]`.
@@ -143,13 +158,7 @@ where
         .open(&metrics_path)
         .map_err(ModelError::io("opening", &metrics_path))?;
 
-    let bar = ProgressBar::new(cfg.steps as u64).with_position(start as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} steps {msg} ({per_sec}, eta {eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_prefix("train");
+    let bar = progress_bar(cfg.steps, "train", "steps").with_position(start as u64);
     let mut timer = Instant::now();
     let mut timed_steps = 0usize;
 
