@@ -385,6 +385,11 @@ enum Command {
         /// (1: the current frame only, as ACT).
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
         history: u16,
+        /// Predict each chunk relative to where the hand is when it is predicted
+        /// (positions minus the current ones, the wrist rotation from the current
+        /// one; statistics per chunk step) instead of as absolute targets (ACT's).
+        #[arg(long)]
+        relative_actions: bool,
         #[command(flatten)]
         run: RunArgs,
     },
@@ -798,7 +803,7 @@ fn no_cotrain(dir: &Path, task: Task, embodiment: Embodiment) -> String {
 fn train_policy_command(
     w: &mut impl Write,
     data: &Path,
-    (task, variant, fingers, history): (Task, Variant, &[Finger], usize),
+    (task, variant, fingers, (history, relative_actions)): (Task, Variant, &[Finger], (usize, bool)),
     [robot_latents, human_latents, robot_encoder]: [Option<PathBuf>; 3],
     run: &RunArgs,
 ) -> anyhow::Result<()> {
@@ -810,7 +815,7 @@ fn train_policy_command(
         let spec: PolicySpec = tactalign_models::fs::read_json(&path)?;
         (spec.policy, spec.fingers)
     } else {
-        let mut cfg = PolicyConfig { history, ..PolicyConfig::preset(run.preset) };
+        let mut cfg = PolicyConfig { history, relative_actions, ..PolicyConfig::preset(run.preset) };
         run.apply(&mut cfg.train);
         (cfg, fingers.to_vec())
     };
@@ -1084,11 +1089,13 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             human_latents,
             fingers,
             history,
+            relative_actions,
             run,
         } => {
             let fingers = if fingers.is_empty() { Finger::ALL.to_vec() } else { fingers };
             let given = [robot_latents, human_latents, robot_encoder];
-            train_policy_command(w, &data, (task, variant, &fingers, usize::from(history)), given, &run)
+            let inputs = (usize::from(history), relative_actions);
+            train_policy_command(w, &data, (task, variant, &fingers, inputs), given, &run)
         }
         Command::EvalPolicy { policy, report, rollouts, seed, robot_encoder, expert, device } => {
             let rollouts = Rollouts { count: rollouts, seed, expert };

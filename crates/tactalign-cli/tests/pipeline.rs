@@ -326,7 +326,8 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
         assert!(out.status.success() && text.contains(&format!("pivoting {variant} policy")), "{text}");
     }
     // The paper's pivoting inputs: the index fingertip alone (here with a
-    // history of three frames of its position and the wrist rotation).
+    // history of three frames of its position and the wrist rotation, and actions
+    // relative to the hand, with statistics per chunk step).
     let out = tactalign(
         &[
             "train-policy",
@@ -340,6 +341,7 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
             "index",
             "--history",
             "3",
+            "--relative-actions",
             "--robot-latents",
             "co_robot.safetensors",
             "--human-latents",
@@ -356,6 +358,11 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
         std::fs::read_to_string(cwd.join("policy_index/checkpoints/last/pretrained_model/config.json")).unwrap();
     let config: serde_json::Value = serde_json::from_str(&config).unwrap();
     assert_eq!((config["fingers"].clone(), config["proprio_dim"].clone()), (serde_json::json!(["index"]), 18.into()));
+    assert_eq!(config["policy"]["relative_actions"], true);
+    let norm =
+        std::fs::read_to_string(cwd.join("policy_index/checkpoints/last/pretrained_model/normalization.json")).unwrap();
+    let norm: serde_json::Value = serde_json::from_str(&norm).unwrap();
+    assert_eq!(norm["action"]["mean"].as_array().map(Vec::len), Some(32 * 6));
     ok(&["eval-policy", "--report", "report_index", "--rollouts", "1", "--policy", "policy_index"], cwd);
     let mut args = vec!["eval-policy", "--report", "report", "--rollouts", "1", "--expert"];
     let dirs: Vec<String> =

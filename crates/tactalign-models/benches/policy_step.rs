@@ -113,13 +113,15 @@ fn main() {
     let mut windows = Windows::new(3, 3);
     windows.values = (0..4 * 9).map(|i| 500.0 + 40.0 * i as f32).collect();
     let proprio = vec![0.05; 15];
+    // Where the hand is in action space: the index fingertip and the wrist rotation.
+    let current = [&proprio[3..6], &proprio[12..15]].concat();
     for steps in [steps, 4] {
         let mut human_ms = Vec::with_capacity(ITERS / 4);
         for i in 0..ITERS / 4 + 10 {
             let start = Instant::now();
             let latents = glove_encoder.encode_windows(&windows);
             let aligned = flow.align_values(&latents, steps);
-            let chunk = policy.act(&proprio, Some(&aligned));
+            let chunk = policy.act(&proprio, Some(&aligned), &current);
             if i >= 10 {
                 human_ms.push(start.elapsed().as_secs_f64() * 1e3);
             }

@@ -22,6 +22,12 @@ pub struct PolicyConfig {
     /// frame's.
     #[serde(default = "current_frame_only")]
     pub history: usize,
+    /// Whether actions are predicted relative to where the hand is when the chunk
+    /// is predicted (positions minus the current ones, the wrist rotation from the
+    /// current one), standardised per chunk step, instead of as absolute targets
+    /// in the robot base frame (false, every preset's, as ACT).
+    #[serde(default)]
+    pub relative_actions: bool,
     /// Transformer width.
     pub d_model: usize,
     /// Attention heads.
@@ -66,6 +72,7 @@ impl PolicyConfig {
         let act = Self {
             chunk: 32,
             history: 1,
+            relative_actions: false,
             d_model: 64,
             n_heads: 4,
             ff_mult: 4,

@@ -10,7 +10,9 @@
 //! - actions at `t, t + s, .., t + (C - 1) s`, where `s = fps / control_hz` frames
 //!   is one control period (human 3, robot 10 at 10 Hz), so that a chunk spans the
 //!   same time for both embodiments; steps past the episode's end repeat its last
-//!   action and are marked as padding.
+//!   action and are marked as padding. With relative actions (`policy.relative_actions`)
+//!   each action of the chunk is taken relative to where the hand is at `t`
+//!   ([`to_relative`]).
 //!
 //! Human wrist rotations (observed and commanded) are right-multiplied by
 //! [`wrist_shift`], the constant rotation from the average human wrist orientation
@@ -25,6 +27,7 @@ use tactalign_sim::tasks::Task;
 
 use crate::error::{ModelError, Result};
 use crate::latents::Latents;
+use crate::policy::PolicyConfig;
 
 /// One embodiment's demonstrations and, for tactile policies, their latents.
 #[derive(Debug, Clone, Copy)]
@@ -87,6 +90,57 @@ fn rotvec(q: Quat) -> [f32; 3] {
 /// `rotvec` right-multiplied by `shift`, as a rotation vector.
 pub fn shift_rotation(rotvec_in: &[f32], shift: Quat) -> [f32; 3] {
     rotvec(quat(rotvec_in) * shift)
+}
+
+/// The fingertips whose positions the task's actions command (SPEC 1.6): the
+/// index for wrist tasks, all four (in action order) for the light bulb.
+pub fn action_fingers(task: Task) -> &'static [Finger] {
+    if task.has_wrist() { &[Finger::Index] } else { &Finger::ALL }
+}
+
+/// The positions (m) of the fingertips at sensor `slots` in `fingertip_pos`
+/// `[K * 3]` and, for wrist tasks, the wrist rotation vector (rad): the policy's
+/// proprioception of one frame for its fingertips, and, for the
+/// [`action_fingers`], where the hand is in the task's action space `[A]`, what
+/// relative actions are measured from.
+pub fn hand_state(task: Task, fingertip_pos: &[f32], slots: &[usize], wrist_rotvec: &[f32]) -> Vec<f32> {
+    let mut out: Vec<f32> = slots.iter().flat_map(|&k| fingertip_pos[3 * k..3 * k + 3].to_vec()).collect();
+    if task.has_wrist() {
+        out.extend_from_slice(&wrist_rotvec[..3]);
+    }
+    out
+}
+
+/// The rotation `q` as a rotation vector of angle at most pi.
+fn short_rotvec(q: Quat) -> [f32; 3] {
+    rotvec(if q.w < 0.0 { -q } else { q })
+}
+
+/// Turns one absolute `action` `[A]` (robot base frame) into one relative to
+/// `current`, the [`hand_state`] of the [`action_fingers`]: positions minus the
+/// current ones, and the wrist rotation as the rotation from the current one,
+/// `current^-1 * target`.
+pub fn to_relative(task: Task, current: &[f32], action: &mut [f32]) {
+    let positions = if task.has_wrist() { 3 } else { action.len() };
+    for (a, c) in action[..positions].iter_mut().zip(current) {
+        *a -= c;
+    }
+    if task.has_wrist() {
+        let delta = quat(&current[3..6]).inverse() * quat(&action[3..6]);
+        action[3..6].copy_from_slice(&short_rotvec(delta));
+    }
+}
+
+/// Undoes [`to_relative`]: the absolute action `current` plus `action`.
+pub fn to_absolute(task: Task, current: &[f32], action: &mut [f32]) {
+    let positions = if task.has_wrist() { 3 } else { action.len() };
+    for (a, c) in action[..positions].iter_mut().zip(current) {
+        *a += c;
+    }
+    if task.has_wrist() {
+        let target = quat(&current[3..6]) * quat(&action[3..6]);
+        action[3..6].copy_from_slice(&short_rotvec(target));
+    }
 }
 
 fn task_episodes<'a>(source: &Source<'a>, task: Task) -> Result<Vec<(usize, &'a Episode)>> {
@@ -201,16 +255,11 @@ pub fn history_frames(t: usize, history: usize, stride: usize) -> impl Iterator<
 }
 
 /// The samples of `source`'s demonstrations of `task` (see the module docs) for the
-/// fingertips in sensor `slots`, with `(chunk, history)` frames of actions and
-/// proprioception, wrist rotations right-multiplied by `shift` (identity for the
-/// robot).
-pub fn samples(
-    source: &Source<'_>,
-    task: Task,
-    slots: &[usize],
-    (chunk, history): (usize, usize),
-    shift: Quat,
-) -> Result<Samples> {
+/// fingertips in sensor `slots`, with `cfg`'s chunk, history and action frame, wrist
+/// rotations right-multiplied by `shift` (identity for the robot).
+pub fn samples(source: &Source<'_>, task: Task, slots: &[usize], cfg: &PolicyConfig, shift: Quat) -> Result<Samples> {
+    let (chunk, history) = (cfg.chunk, cfg.history);
+    let action_slots = finger_slots(source, action_fingers(task))?;
     let spec = source.dataset.spec();
     let stride = frame_stride(spec.fps, task.control_hz());
     let wrist_task = task.has_wrist();
@@ -234,18 +283,19 @@ pub fn samples(
         let processed = process_episode(spec, episode, &signal);
         let actions = &episode.columns().action;
         let frames = episode.len();
-        let proprio: Vec<Vec<f32>> = (0..frames)
+        // Per frame: the policy's proprioception and where the hand is in action space.
+        let (proprio, current): (Vec<Vec<f32>>, Vec<Vec<f32>>) = (0..frames)
             .map(|t| {
                 let positions = processed.fingertip_pos.row(t).unwrap_or_default();
-                let mut row: Vec<f32> = slots.iter().flat_map(|&k| positions[3 * k..3 * k + 3].to_vec()).collect();
-                if wrist_task {
-                    let wrist = processed.wrist_pose.row(t).unwrap_or_default();
-                    row.extend(shift_rotation(&wrist[3..6], shift));
-                }
-                row
+                let wrist = if wrist_task {
+                    shift_rotation(&processed.wrist_pose.row(t).unwrap_or_default()[3..6], shift)
+                } else {
+                    [0.0; 3]
+                };
+                (hand_state(task, positions, slots, &wrist), hand_state(task, positions, &action_slots, &wrist))
             })
-            .collect();
-        for t in 0..frames {
+            .unzip();
+        for (t, hand) in current.iter().enumerate() {
             for past in history_frames(t, history, stride) {
                 out.proprio.extend_from_slice(&proprio[past]);
             }
@@ -255,12 +305,14 @@ pub fn samples(
             for j in 0..chunk {
                 let at = t + j * stride;
                 let row = actions.row(at.min(frames - 1)).unwrap_or_default();
+                let mut action = row.to_vec();
                 if wrist_task {
-                    out.actions.extend_from_slice(&row[..3]);
-                    out.actions.extend(shift_rotation(&row[3..6], shift));
-                } else {
-                    out.actions.extend_from_slice(row);
+                    action[3..6].copy_from_slice(&shift_rotation(&row[3..6], shift));
                 }
+                if cfg.relative_actions {
+                    to_relative(task, hand, &mut action);
+                }
+                out.actions.extend(action);
                 out.pad.push(at >= frames);
             }
             out.len += 1;
@@ -278,6 +330,31 @@ mod tests {
         assert_eq!(history_frames(25, 3, 10).collect::<Vec<_>>(), [25, 15, 5]);
         assert_eq!(history_frames(12, 3, 10).collect::<Vec<_>>(), [12, 2, 0]);
         assert_eq!(history_frames(4, 1, 10).collect::<Vec<_>>(), [4]);
+    }
+
+    #[test]
+    fn relative_actions_round_trip_and_measure_from_the_hand() {
+        let current = [0.10, -0.02, 0.30, 0.3, -0.1, 2.9];
+        let target = [0.12, -0.02, 0.25, 0.2, 0.1, -2.9];
+        let mut action = target;
+        to_relative(Task::Insertion, &current, &mut action);
+        // Positions: differences; the rotation: from the current one, short way round.
+        for (a, e) in action[..3].iter().zip([0.02, 0.0, -0.05]) {
+            assert!((a - e).abs() < 1e-6, "{action:?}");
+        }
+        let delta = Vec3::from_slice(&action[3..6]).length();
+        let angle = quat(&current[3..6]).angle_between(quat(&target[3..6]));
+        assert!((delta - angle).abs() < 1e-4 && delta < std::f32::consts::PI, "{delta} vs {angle}");
+        to_absolute(Task::Insertion, &current, &mut action);
+        let same_rotation = quat(&action[3..6]).angle_between(quat(&target[3..6]));
+        assert!(action[..3].iter().zip(&target).all(|(a, b)| (a - b).abs() < 1e-6) && same_rotation < 1e-3);
+        // The light bulb's actions are the four fingertips' positions only.
+        let current: Vec<f32> = (0..12).map(|i| i as f32 * 0.01).collect();
+        let mut action = vec![0.5; 12];
+        to_relative(Task::LightBulb, &current, &mut action);
+        assert!(action.iter().zip(&current).all(|(a, c)| (a - (0.5 - c)).abs() < 1e-6));
+        to_absolute(Task::LightBulb, &current, &mut action);
+        assert!(action.iter().all(|a| (a - 0.5).abs() < 1e-6));
     }
 
     #[test]

@@ -34,7 +34,9 @@ use crate::error::{ModelError, Result};
 use crate::fs::read_json;
 use crate::norm::Standardizer;
 use crate::policy::act::{Act, ActBatch, ActDims};
-use crate::policy::data::{Samples, Source, finger_slots, mean_wrist_rotation, proprio_dim, samples, wrist_shift};
+use crate::policy::data::{
+    Samples, Source, finger_slots, mean_wrist_rotation, proprio_dim, samples, to_absolute, wrist_shift,
+};
 use crate::train::{Batches, fit, gather_rows};
 
 /// File of the policy's normalisation in `pretrained_model/`.
@@ -123,7 +125,8 @@ pub struct PolicyNorm {
     pub proprio: Standardizer,
     /// Tactile latents, `d` columns shared by the fingertips; `None` without tactile.
     pub tactile: Option<Standardizer>,
-    /// Actions, `A` columns shared by the chunk steps.
+    /// Actions: `A` columns shared by the chunk steps, or, for relative actions,
+    /// `C * A` columns, one set per chunk step (the nearer steps move less).
     pub action: Standardizer,
 }
 
@@ -273,7 +276,7 @@ pub fn train_policy(
     }
     for (source, shift) in [(inputs.robot, Quat::IDENTITY), (inputs.human, shift)] {
         let Some(source) = source else { continue };
-        let s = samples(&source, task, &finger_slots(&source, fingers)?, (cfg.chunk, cfg.history), shift)?;
+        let s = samples(&source, task, &finger_slots(&source, fingers)?, cfg, shift)?;
         counts.insert(source.dataset.spec().embodiment.name().to_string(), s.len);
         paths.push(source.path.to_path_buf());
         paths.extend(source.latents.map(|(_, p)| p.to_path_buf()));
@@ -293,7 +296,7 @@ pub fn train_policy(
     let norm = PolicyNorm {
         proprio: Standardizer::fit(&all.proprio, dims.proprio, 1e-3),
         tactile: (latent_dim > 0).then(|| Standardizer::fit(&all.tactile, latent_dim, 1e-6)),
-        action: Standardizer::fit(&all.actions, dims.action, 1e-3),
+        action: Standardizer::fit(&all.actions, action_columns(cfg, dims.action), 1e-3),
     };
     norm.proprio.apply_in_place(&mut all.proprio);
     if let Some(t) = &norm.tactile {
@@ -380,7 +383,7 @@ impl Policy {
             });
         }
         let norm: PolicyNorm = read_json(&dir.join(NORMALIZATION_FILE))?;
-        let action = spec.action_names.len();
+        let action = action_columns(&spec.policy, spec.action_names.len());
         let tactile_ok = norm.tactile.as_ref().map_or(spec.latent_dim == 0, |t| t.mean.len() == spec.latent_dim);
         if norm.proprio.mean.len() != spec.proprio_dim || norm.action.mean.len() != action || !tactile_ok {
             return Err(ModelError::Input {
@@ -414,11 +417,13 @@ impl Policy {
         &self.model
     }
 
-    /// The chunk of `C` actions `(C, A)` row-major for one observation: `proprio`
-    /// `[P]` (the policy's fingertip positions, the wrist rotation vector for wrist
-    /// tasks, of each history frame newest first) and, for tactile policies, their
-    /// latents `[F * d]`.
-    pub fn act(&self, proprio: &[f32], tactile: Option<&[f32]>) -> Vec<f32> {
+    /// The chunk of `C` absolute actions `(C, A)` row-major for one observation:
+    /// `proprio` `[P]` (the policy's fingertip positions, the wrist rotation vector
+    /// for wrist tasks, of each history frame newest first), for tactile policies
+    /// their latents `[F * d]`, and `current` `[A]`, where the hand is now in action
+    /// space ([`data::hand_state`] of the [`data::action_fingers`]; what relative
+    /// actions are added to).
+    pub fn act(&self, proprio: &[f32], tactile: Option<&[f32]>, current: &[f32]) -> Vec<f32> {
         let p = self.norm.proprio.apply(proprio);
         let proprio = Tensor::<2>::from_data(TensorData::new(p, [1, self.spec.proprio_dim]), &self.device);
         let tactile = match (&self.norm.tactile, tactile) {
@@ -431,6 +436,17 @@ impl Policy {
         };
         let mut chunk: Vec<f32> = self.model.act(proprio, tactile).into_data().iter::<f32>().collect();
         self.norm.action.unapply_in_place(&mut chunk);
+        if self.spec.policy.relative_actions {
+            for action in chunk.chunks_exact_mut(self.spec.action_names.len()) {
+                to_absolute(self.spec.task, current, action);
+            }
+        }
         chunk
     }
+}
+
+/// Columns of the action statistics for `A`-dimensional actions: `A`, or `C * A`
+/// for relative actions (see [`PolicyNorm::action`]).
+fn action_columns(cfg: &PolicyConfig, action: usize) -> usize {
+    if cfg.relative_actions { cfg.chunk * action } else { action }
 }

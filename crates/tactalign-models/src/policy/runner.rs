@@ -17,7 +17,7 @@ use tactalign_sim::env::Frame;
 use crate::encoder::Encoder;
 use crate::error::{ModelError, Result};
 use crate::policy::Policy;
-use crate::policy::data::{frame_stride, history_frames, slots_of};
+use crate::policy::data::{action_fingers, frame_stride, hand_state, history_frames, slots_of};
 
 /// A policy running on one robot, with its tactile history and chunk queue.
 pub struct PolicyRunner<'a> {
@@ -28,6 +28,10 @@ pub struct PolicyRunner<'a> {
     per_finger: usize,
     /// Sensor slots of the policy's fingertips.
     slots: Vec<usize>,
+    /// Sensor slots of the fingertips the actions command.
+    action_slots: Vec<usize>,
+    /// Where the hand is in action space at the newest frame `[A]`.
+    current: Vec<f32>,
     window: usize,
     /// Post-processed tactile frames `[K * n * 3]`, newest last, at most `window`.
     history: VecDeque<Vec<f32>>,
@@ -73,10 +77,14 @@ impl<'a> PolicyRunner<'a> {
             }
             _ => {}
         }
-        let slots = slots_of(&sensor, &policy.spec.fingers).map_err(|f| ModelError::Observation {
-            field: "tactile",
-            reason: format!("the robot sensor has no {} fingertip", f.name()),
-        })?;
+        let slots_of = |fingers| {
+            slots_of(&sensor, fingers).map_err(|f| ModelError::Observation {
+                field: "tactile",
+                reason: format!("the robot sensor has no {} fingertip", f.name()),
+            })
+        };
+        let slots = slots_of(&policy.spec.fingers)?;
+        let action_slots = slots_of(action_fingers(policy.spec.task))?;
         let fps = Embodiment::Robot.default_fps();
         let stride = frame_stride(fps, policy.spec.task.control_hz());
         Ok(Self {
@@ -86,6 +94,8 @@ impl<'a> PolicyRunner<'a> {
             clamp: sensor.clamp_abs,
             per_finger,
             slots,
+            action_slots,
+            current: Vec::new(),
             window: window_frames(fps),
             history: VecDeque::new(),
             proprio: VecDeque::new(),
@@ -115,11 +125,9 @@ impl<'a> PolicyRunner<'a> {
             self.history.pop_front();
         }
         self.history.push_back(processed);
-        let mut proprio: Vec<f32> =
-            self.slots.iter().flat_map(|&k| frame.fingertip_pos[3 * k..3 * k + 3].to_vec()).collect();
-        if self.policy.spec.task.has_wrist() {
-            proprio.extend_from_slice(&frame.wrist_pose[3..6]);
-        }
+        let (task, wrist) = (self.policy.spec.task, &frame.wrist_pose[3..6]);
+        let proprio = hand_state(task, &frame.fingertip_pos, &self.slots, wrist);
+        self.current = hand_state(task, &frame.fingertip_pos, &self.action_slots, wrist);
         if self.proprio.len() == self.proprio_frames {
             self.proprio.pop_front();
         }
@@ -175,6 +183,6 @@ impl<'a> PolicyRunner<'a> {
         let policy = &self.policy.spec.policy;
         let proprio: Vec<f32> =
             history_frames(newest, policy.history, self.stride).flat_map(|i| self.proprio[i].iter().copied()).collect();
-        self.policy.act(&proprio, tactile.as_deref())
+        self.policy.act(&proprio, tactile.as_deref(), &self.current)
     }
 }
