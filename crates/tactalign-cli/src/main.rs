@@ -390,6 +390,11 @@ enum Command {
         /// one; statistics per chunk step) instead of as absolute targets (ACT's).
         #[arg(long)]
         relative_actions: bool,
+        /// Retime the human demonstrations to the robot's pace (the ratio of their
+        /// mean durations of the task), so that a human chunk covers as much of the
+        /// task as a robot one; needs both embodiments' demonstrations.
+        #[arg(long)]
+        retime_human: bool,
         #[command(flatten)]
         run: RunArgs,
     },
@@ -803,7 +808,7 @@ fn no_cotrain(dir: &Path, task: Task, embodiment: Embodiment) -> String {
 fn train_policy_command(
     w: &mut impl Write,
     data: &Path,
-    (task, variant, fingers, (history, relative_actions)): (Task, Variant, &[Finger], (usize, bool)),
+    (task, variant, fingers, mut cfg): (Task, Variant, &[Finger], PolicyConfig),
     [robot_latents, human_latents, robot_encoder]: [Option<PathBuf>; 3],
     run: &RunArgs,
 ) -> anyhow::Result<()> {
@@ -815,7 +820,6 @@ fn train_policy_command(
         let spec: PolicySpec = tactalign_models::fs::read_json(&path)?;
         (spec.policy, spec.fingers)
     } else {
-        let mut cfg = PolicyConfig { history, relative_actions, ..PolicyConfig::preset(run.preset) };
         run.apply(&mut cfg.train);
         (cfg, fingers.to_vec())
     };
@@ -1090,12 +1094,18 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             fingers,
             history,
             relative_actions,
+            retime_human,
             run,
         } => {
             let fingers = if fingers.is_empty() { Finger::ALL.to_vec() } else { fingers };
             let given = [robot_latents, human_latents, robot_encoder];
-            let inputs = (usize::from(history), relative_actions);
-            train_policy_command(w, &data, (task, variant, &fingers, inputs), given, &run)
+            let cfg = PolicyConfig {
+                history: usize::from(history),
+                relative_actions,
+                retime_human,
+                ..PolicyConfig::preset(run.preset)
+            };
+            train_policy_command(w, &data, (task, variant, &fingers, cfg), given, &run)
         }
         Command::EvalPolicy { policy, report, rollouts, seed, robot_encoder, expert, device } => {
             let rollouts = Rollouts { count: rollouts, seed, expert };

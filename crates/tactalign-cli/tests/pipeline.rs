@@ -326,8 +326,9 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
         assert!(out.status.success() && text.contains(&format!("pivoting {variant} policy")), "{text}");
     }
     // The paper's pivoting inputs: the index fingertip alone (here with a
-    // history of three frames of its position and the wrist rotation, and actions
-    // relative to the hand, with statistics per chunk step).
+    // history of three frames of its position and the wrist rotation, actions
+    // relative to the hand with statistics per chunk step, and the human
+    // demonstrations retimed to the robot's pace).
     let out = tactalign(
         &[
             "train-policy",
@@ -342,6 +343,7 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
             "--history",
             "3",
             "--relative-actions",
+            "--retime-human",
             "--robot-latents",
             "co_robot.safetensors",
             "--human-latents",
@@ -359,6 +361,10 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     let config: serde_json::Value = serde_json::from_str(&config).unwrap();
     assert_eq!((config["fingers"].clone(), config["proprio_dim"].clone()), (serde_json::json!(["index"]), 18.into()));
     assert_eq!(config["policy"]["relative_actions"], true);
+    // The benchmark's human demonstrator is the faster: fewer of its frames per
+    // robot control period.
+    let pace = config["human_pace"].as_f64().unwrap();
+    assert!(pace > 0.3 && pace < 0.9, "human_pace {pace}");
     let norm =
         std::fs::read_to_string(cwd.join("policy_index/checkpoints/last/pretrained_model/normalization.json")).unwrap();
     let norm: serde_json::Value = serde_json::from_str(&norm).unwrap();

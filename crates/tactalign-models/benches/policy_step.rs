@@ -67,6 +67,7 @@ fn main() {
         latent_dim: d,
         proprio_dim: 15,
         wrist_shift: [0.0, 0.0, 0.0, 1.0],
+        human_pace: 1.0,
         robot_encoder: None,
         robot_sensor: Some(skin),
         inputs: Vec::new(),

@@ -28,6 +28,12 @@ pub struct PolicyConfig {
     /// in the robot base frame (false, every preset's, as ACT).
     #[serde(default)]
     pub relative_actions: bool,
+    /// Whether human demonstrations are retimed to the robot's pace (the ratio of
+    /// the embodiments' mean demonstration durations of the task), so that a human
+    /// chunk covers as much of the task as a robot one (false, every preset's: both
+    /// at the control rate in their own time, as the paper).
+    #[serde(default)]
+    pub retime_human: bool,
     /// Transformer width.
     pub d_model: usize,
     /// Attention heads.
@@ -73,6 +79,7 @@ impl PolicyConfig {
             chunk: 32,
             history: 1,
             relative_actions: false,
+            retime_human: false,
             d_model: 64,
             n_heads: 4,
             ff_mult: 4,

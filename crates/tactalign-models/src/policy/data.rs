@@ -16,7 +16,8 @@
 //!
 //! Human wrist rotations (observed and commanded) are right-multiplied by
 //! [`wrist_shift`], the constant rotation from the average human wrist orientation
-//! to the average robot one (SPEC 1.6).
+//! to the average robot one (SPEC 1.6). With `policy.retime_human`, human samples
+//! are also retimed to the robot's pace ([`Retarget::pace`]).
 
 use std::path::Path;
 
@@ -72,6 +73,36 @@ impl Samples {
 /// wrist rotation vector's 3 for wrist tasks.
 pub fn proprio_dim(task: Task, fingers: usize) -> usize {
     fingers * 3 + if task.has_wrist() { 3 } else { 0 }
+}
+
+/// How one embodiment's demonstrations are carried onto the robot's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Retarget {
+    /// Right-multiplied onto wrist rotations ([`wrist_shift`]).
+    pub shift: Quat,
+    /// Frames of this embodiment per frame of the robot's time: one control period
+    /// spans `pace x` [`frame_stride`] frames. 1 keeps the recording's own time; a
+    /// faster demonstrator's [`pace`] is below 1, so that a chunk covers as much of
+    /// the task as the robot's.
+    pub pace: f64,
+}
+
+impl Retarget {
+    /// The robot's own demonstrations.
+    pub const IDENTITY: Retarget = Retarget { shift: Quat::IDENTITY, pace: 1.0 };
+}
+
+/// The mean duration (s) of `source`'s demonstrations of `task`.
+pub fn mean_duration(source: &Source<'_>, task: Task) -> Result<f64> {
+    let episodes = task_episodes(source, task)?;
+    let frames: usize = episodes.iter().map(|(_, e)| e.len()).sum();
+    Ok(frames as f64 / episodes.len() as f64 / f64::from(source.dataset.spec().fps))
+}
+
+/// `human`'s pace against `robot`'s ([`Retarget::pace`]): the ratio of their mean
+/// demonstration durations of `task`.
+pub fn pace(human: &Source<'_>, robot: &Source<'_>, task: Task) -> Result<f64> {
+    Ok(mean_duration(human, task)? / mean_duration(robot, task)?)
 }
 
 /// Frames per control period at `fps` (at least 1).
@@ -247,21 +278,33 @@ pub fn slots_of(sensor: &SensorLayout, fingers: &[Finger]) -> std::result::Resul
     fingers.iter().map(|f| sensor.fingers.iter().position(|h| h == f).ok_or(*f)).collect()
 }
 
+/// Frames from one frame to the `j`-th control period after it, `stride` frames
+/// per period, to the nearest frame.
+pub fn periods(j: usize, stride: f64) -> usize {
+    (j as f64 * stride).round() as usize
+}
+
 /// The frames of a history of `history` frames `stride` apart, newest first,
 /// for frame `t`: `t, t - stride, ..`, the episode's first frame where they
 /// would fall before it.
-pub fn history_frames(t: usize, history: usize, stride: usize) -> impl Iterator<Item = usize> {
-    (0..history).map(move |h| t.saturating_sub(h * stride))
+pub fn history_frames(t: usize, history: usize, stride: f64) -> impl Iterator<Item = usize> {
+    (0..history).map(move |h| t.saturating_sub(periods(h, stride)))
 }
 
 /// The samples of `source`'s demonstrations of `task` (see the module docs) for the
-/// fingertips in sensor `slots`, with `cfg`'s chunk, history and action frame, wrist
-/// rotations right-multiplied by `shift` (identity for the robot).
-pub fn samples(source: &Source<'_>, task: Task, slots: &[usize], cfg: &PolicyConfig, shift: Quat) -> Result<Samples> {
-    let (chunk, history) = (cfg.chunk, cfg.history);
+/// fingertips in sensor `slots`, with `cfg`'s chunk, history and action frame,
+/// carried onto the robot's by `retarget` ([`Retarget::IDENTITY`] for the robot).
+pub fn samples(
+    source: &Source<'_>,
+    task: Task,
+    slots: &[usize],
+    cfg: &PolicyConfig,
+    retarget: Retarget,
+) -> Result<Samples> {
+    let (chunk, history, shift) = (cfg.chunk, cfg.history, retarget.shift);
     let action_slots = finger_slots(source, action_fingers(task))?;
     let spec = source.dataset.spec();
-    let stride = frame_stride(spec.fps, task.control_hz());
+    let stride = frame_stride(spec.fps, task.control_hz()) as f64 * retarget.pace;
     let wrist_task = task.has_wrist();
     let expected = task.action_names();
     if spec.action_names != expected {
@@ -303,7 +346,7 @@ pub fn samples(source: &Source<'_>, task: Task, slots: &[usize], cfg: &PolicyCon
                 rows.push(e, t, slots, &mut out.tactile)?;
             }
             for j in 0..chunk {
-                let at = t + j * stride;
+                let at = t + periods(j, stride);
                 let row = actions.row(at.min(frames - 1)).unwrap_or_default();
                 let mut action = row.to_vec();
                 if wrist_task {
@@ -327,9 +370,11 @@ mod tests {
 
     #[test]
     fn history_runs_back_one_stride_at_a_time_and_stops_at_the_start() {
-        assert_eq!(history_frames(25, 3, 10).collect::<Vec<_>>(), [25, 15, 5]);
-        assert_eq!(history_frames(12, 3, 10).collect::<Vec<_>>(), [12, 2, 0]);
-        assert_eq!(history_frames(4, 1, 10).collect::<Vec<_>>(), [4]);
+        assert_eq!(history_frames(25, 3, 10.0).collect::<Vec<_>>(), [25, 15, 5]);
+        assert_eq!(history_frames(12, 3, 10.0).collect::<Vec<_>>(), [12, 2, 0]);
+        assert_eq!(history_frames(4, 1, 10.0).collect::<Vec<_>>(), [4]);
+        // A retimed stride lands on the nearest frame.
+        assert_eq!(history_frames(20, 4, 3.0 * 0.6).collect::<Vec<_>>(), [20, 18, 16, 15]);
     }
 
     #[test]

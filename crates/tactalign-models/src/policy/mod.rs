@@ -35,7 +35,7 @@ use crate::fs::read_json;
 use crate::norm::Standardizer;
 use crate::policy::act::{Act, ActBatch, ActDims};
 use crate::policy::data::{
-    Samples, Source, finger_slots, mean_wrist_rotation, proprio_dim, samples, to_absolute, wrist_shift,
+    Retarget, Samples, Source, finger_slots, mean_wrist_rotation, pace, proprio_dim, samples, to_absolute, wrist_shift,
 };
 use crate::train::{Batches, fit, gather_rows};
 
@@ -149,6 +149,10 @@ pub struct PolicySpec {
     pub proprio_dim: usize,
     /// Quaternion `[x, y, z, w]` right-multiplied onto human wrist rotations.
     pub wrist_shift: [f32; 4],
+    /// Human frames per frame of the robot's time in the human samples
+    /// ([`data::Retarget::pace`]; 1 unless `policy.retime_human`).
+    #[serde(default = "own_time")]
+    pub human_pace: f64,
     /// The robot encoder the robot latents came from (their `encoder` metadata):
     /// rollouts encode the skin with it.
     pub robot_encoder: Option<PathBuf>,
@@ -160,6 +164,10 @@ pub struct PolicySpec {
     pub samples: BTreeMap<String, usize>,
     /// Network and training.
     pub policy: PolicyConfig,
+}
+
+fn own_time() -> f64 {
+    1.0
 }
 
 /// Normalised samples handed out in batches.
@@ -262,11 +270,23 @@ pub fn train_policy(
 ) -> Result<Policy> {
     cfg.validate()?;
     check_inputs(inputs, variant, run)?;
-    let shift = match (inputs.human, inputs.robot) {
-        (Some(h), Some(r)) if task.has_wrist() => {
-            wrist_shift(mean_wrist_rotation(&h, task)?, mean_wrist_rotation(&r, task)?)
+    let human = match (inputs.human, inputs.robot) {
+        (Some(h), Some(r)) => Retarget {
+            shift: if task.has_wrist() {
+                wrist_shift(mean_wrist_rotation(&h, task)?, mean_wrist_rotation(&r, task)?)
+            } else {
+                Quat::IDENTITY
+            },
+            pace: if cfg.retime_human { pace(&h, &r, task)? } else { 1.0 },
+        },
+        _ if cfg.retime_human => {
+            return Err(ModelError::config(
+                "policy.retime_human",
+                true,
+                "retiming needs both human and robot demonstrations of the task",
+            ));
         }
-        _ => Quat::IDENTITY,
+        _ => Retarget::IDENTITY,
     };
     let mut all = Samples::default();
     let mut counts = BTreeMap::new();
@@ -274,9 +294,9 @@ pub fn train_policy(
     if fingers.is_empty() {
         return Err(ModelError::config("fingers", "[]", "the policy must read at least one fingertip"));
     }
-    for (source, shift) in [(inputs.robot, Quat::IDENTITY), (inputs.human, shift)] {
+    for (source, retarget) in [(inputs.robot, Retarget::IDENTITY), (inputs.human, human)] {
         let Some(source) = source else { continue };
-        let s = samples(&source, task, &finger_slots(&source, fingers)?, cfg, shift)?;
+        let s = samples(&source, task, &finger_slots(&source, fingers)?, cfg, retarget)?;
         counts.insert(source.dataset.spec().embodiment.name().to_string(), s.len);
         paths.push(source.path.to_path_buf());
         paths.extend(source.latents.map(|(_, p)| p.to_path_buf()));
@@ -317,7 +337,8 @@ pub fn train_policy(
         fingers: fingers.to_vec(),
         latent_dim,
         proprio_dim: dims.proprio,
-        wrist_shift: shift.to_array(),
+        wrist_shift: human.shift.to_array(),
+        human_pace: human.pace,
         robot_encoder,
         robot_sensor: inputs.robot.map(|r| r.dataset.spec().sensor.clone()),
         inputs: paths,

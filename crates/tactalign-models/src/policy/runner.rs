@@ -181,8 +181,9 @@ impl<'a> PolicyRunner<'a> {
         // history reaches back before the episode (edge padding, as in training).
         let newest = self.proprio.len() - 1;
         let policy = &self.policy.spec.policy;
-        let proprio: Vec<f32> =
-            history_frames(newest, policy.history, self.stride).flat_map(|i| self.proprio[i].iter().copied()).collect();
+        let proprio: Vec<f32> = history_frames(newest, policy.history, self.stride as f64)
+            .flat_map(|i| self.proprio[i].iter().copied())
+            .collect();
         self.policy.act(&proprio, tactile.as_deref(), &self.current)
     }
 }
