@@ -80,10 +80,10 @@ pub fn proprio_dim(task: Task, fingers: usize) -> usize {
 pub struct Retarget {
     /// Right-multiplied onto wrist rotations ([`wrist_shift`]).
     pub shift: Quat,
-    /// Frames of this embodiment per frame of the robot's time: one control period
-    /// spans `pace x` [`frame_stride`] frames. 1 keeps the recording's own time; a
-    /// faster demonstrator's [`pace`] is below 1, so that a chunk covers as much of
-    /// the task as the robot's.
+    /// The factor on this embodiment's frames per control period: one period spans
+    /// `pace x` [`frame_stride`] frames, to the nearest frame. 1 keeps the
+    /// recording's own time; a demonstrator faster than the robot gets a [`pace`]
+    /// below 1, so that its chunks cover as much of the task as the robot's.
     pub pace: f64,
 }
 

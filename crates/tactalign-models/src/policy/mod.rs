@@ -149,7 +149,7 @@ pub struct PolicySpec {
     pub proprio_dim: usize,
     /// Quaternion `[x, y, z, w]` right-multiplied onto human wrist rotations.
     pub wrist_shift: [f32; 4],
-    /// Human frames per frame of the robot's time in the human samples
+    /// The factor on the human samples' frames per control period
     /// ([`data::Retarget::pace`]; 1 unless `policy.retime_human`).
     #[serde(default = "own_time")]
     pub human_pace: f64,
