@@ -6,6 +6,12 @@
 mod pipeline;
 mod sensitivity;
 
+/// Training allocates and frees activations of megabytes every step; mimalloc
+/// reuses that memory where glibc's malloc maps and zeroes fresh pages each
+/// time (about a tenth of a flow training step at batch 4,096).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

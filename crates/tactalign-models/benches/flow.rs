@@ -13,15 +13,18 @@
 
 use std::time::Instant;
 
-use burn::grad_clipping::GradientClippingConfig;
-use burn::optim::{AdamWConfig, GradientsParams};
+use burn::optim::GradientsParams;
 use burn::tensor::Device;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tactalign_data::Preset;
 use tactalign_models::align::flow::{Flow, FlowConfig, FlowSpec, PairedLatents, VelocityField};
 use tactalign_models::norm::Standardizer;
-use tactalign_models::train::{Batches, Objective};
+use tactalign_models::train::{Batches, Objective, optimizer};
+
+/// The allocator of the `tactalign` binary.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 const LATENT: usize = 128;
 
@@ -38,11 +41,7 @@ fn training(cfg: &FlowConfig, batch: usize, steps: usize) -> f64 {
     let mut random = |n: usize| (0..n).map(|_| rng.random::<f32>() - 0.5).collect::<Vec<f32>>();
     let data = PairedLatents { dim: LATENT, h: random(pairs * LATENT), r: random(pairs * LATENT) };
     let mut model = VelocityField::new(cfg, LATENT, &device);
-    let mut optimizer = AdamWConfig::new()
-        .with_epsilon(cfg.train.adam_eps)
-        .with_weight_decay(cfg.train.weight_decay)
-        .with_grad_clipping(cfg.train.grad_clip_norm.map(GradientClippingConfig::Norm))
-        .init();
+    let mut optimizer = optimizer(&cfg.train);
     let mut run = |model: VelocityField, step: usize| {
         let mut rng = ChaCha8Rng::seed_from_u64(step as u64);
         let indices: Vec<usize> = (0..batch).map(|_| rng.random_range(0..data.len())).collect();

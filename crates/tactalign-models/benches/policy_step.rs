@@ -24,6 +24,10 @@ use tactalign_models::policy::{Policy, PolicyConfig, PolicyNorm, PolicySpec, Var
 use tactalign_sim::env::Frame;
 use tactalign_sim::tasks::Task;
 
+/// The allocator of the `tactalign` binary.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 const ITERS: usize = 2000;
 
 fn identity(width: usize) -> Standardizer {

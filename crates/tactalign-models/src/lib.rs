@@ -12,6 +12,7 @@ pub mod encoder;
 pub mod error;
 pub mod eval;
 pub mod fs;
+pub mod fused;
 pub mod latents;
 pub mod norm;
 pub mod policy;

@@ -21,7 +21,6 @@ use std::path::{Path, PathBuf};
 
 use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
-use burn::tensor::activation::silu;
 use burn::tensor::{Device, Tensor, TensorData};
 use indicatif::ProgressBar;
 use rand::RngExt;
@@ -34,6 +33,7 @@ use tactalign_data::preprocess::WindowIndex;
 use crate::checkpoint::{self, Artifacts, CONFIG_FILE, WEIGHTS_FILE};
 use crate::error::{ModelError, Result};
 use crate::fs::read_json;
+use crate::fused::silu;
 use crate::latents::Latents;
 use crate::norm::Standardizer;
 use crate::train::{Batches, Objective, StepOutput, TrainConfig, fit, gather_rows, progress_bar};

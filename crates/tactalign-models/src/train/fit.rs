@@ -5,9 +5,8 @@ use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
-use burn::grad_clipping::GradientClippingConfig;
 use burn::module::Module;
-use burn::optim::{AdamWConfig, GradientsParams};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor, TensorData};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::{RngExt, SeedableRng};
@@ -16,6 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::checkpoint::{self, Artifacts, METRICS_FILE};
 use crate::error::{ModelError, Result};
 use crate::fs::{create_dir, write_atomic};
+use crate::fused::FusedAdamW;
 use crate::train::{TrainConfig, lr_at};
 
 /// The project's progress bar over `len` `unit`s, labelled `prefix` (with the
@@ -94,6 +94,12 @@ pub fn step_rng(seed: u64, step: usize) -> ChaCha8Rng {
 /// Stream of the validation passes (never used by a training step).
 const VALID_STREAM: u64 = 0;
 
+/// The optimizer every model trains with: AdamW (fused on the CPU) with `cfg`'s
+/// epsilon, weight decay and gradient clipping by norm.
+pub fn optimizer(cfg: &TrainConfig) -> ModuleOptimizer {
+    FusedAdamW { epsilon: cfg.adam_eps, weight_decay: cfg.weight_decay }.init(cfg.grad_clip_norm)
+}
+
 /// Trains `model` on `train` for `cfg.steps` steps, validating on `valid`, writing
 /// `metrics.jsonl` and checkpoints under `run` (see [`crate::checkpoint`]).
 ///
@@ -122,11 +128,7 @@ where
         return Err(ModelError::config("device", format!("{device:?}"), "training needs an autodiff device"));
     }
     create_dir(run)?;
-    let mut optim_cfg = AdamWConfig::new().with_epsilon(cfg.adam_eps).with_weight_decay(cfg.weight_decay);
-    if let Some(norm) = cfg.grad_clip_norm {
-        optim_cfg = optim_cfg.with_grad_clipping(Some(GradientClippingConfig::Norm(norm)));
-    }
-    let mut optimizer = optim_cfg.init();
+    let mut optimizer = optimizer(cfg);
     let mut model = model;
 
     let metrics_path = run.join(METRICS_FILE);
