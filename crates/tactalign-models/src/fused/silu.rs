@@ -5,7 +5,7 @@
 //! product; then the product's two gradients, the sigmoid recomputed and its
 //! gradient, their sum) and evaluates `exp` twice, element by element through
 //! libm. In the flow's velocity MLP (three hidden layers of width 1,024) that was
-//! a fifth of the step. Here the forward pass is one pass and the backward pass
+//! 17 % of a training step. Here the forward pass is one pass and the backward pass
 //! another, each with a branch-free `exp` the compiler vectorises.
 //!
 //! Other backends (CUDA) run the composed definition.
@@ -17,7 +17,7 @@ use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind, unary};
 use burn::backend::flex::FlexTensor;
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Autodiff, Backend, Flex, backend_extension};
+use burn::backend::{Autodiff, Backend, Dispatch, Flex, backend_extension};
 use burn::tensor::{DType, Tensor, TensorData};
 
 use super::f32_values;
@@ -27,7 +27,7 @@ use super::f32_values;
 /// # Shapes
 /// - `x`: any; output: the same
 pub fn silu<const D: usize>(x: Tensor<D>) -> Tensor<D> {
-    Tensor::from_dispatch(<burn::backend::Dispatch as SiluBackend>::silu(x.into_dispatch()))
+    Tensor::from_dispatch(<Dispatch as SiluBackend>::silu(x.into_dispatch()))
 }
 
 /// The backend operations: SiLU and its gradient. The default bodies compose
