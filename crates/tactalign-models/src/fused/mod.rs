@@ -4,11 +4,10 @@
 //! a fresh buffer for its result. Where a model makes many such passes in a row
 //! over large tensors, one hand-written pass is much faster on the CPU:
 //!
-//! - [`silu`]: SiLU and its gradient (the flow's velocity MLP);
-//! - [`adamw`]: the AdamW update of one parameter tensor (every training run).
+//! - [`silu()`]: SiLU and its gradient (the flow's velocity MLP);
+//! - [`FusedAdamW`]: the AdamW update of one parameter tensor (every training run).
 //!
-//! Each keeps burn's composed definition for other backends (CUDA), where
-//! burn's own fusion already joins the passes.
+//! Each keeps burn's composed definition for other backends (CUDA).
 
 pub mod adamw;
 pub mod silu;
