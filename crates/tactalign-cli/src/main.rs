@@ -6,12 +6,6 @@
 mod pipeline;
 mod sensitivity;
 
-/// Training allocates and frees activations of megabytes every step; mimalloc
-/// reuses that memory where glibc's malloc maps and zeroes fresh pages each
-/// time (about a tenth of a flow training step at batch 4,096).
-#[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -42,6 +36,12 @@ use tactalign_models::{Backend, device};
 use tactalign_report::alignment::AlignmentPlots;
 use tactalign_sim::synth::{MANIFEST, Manifest, Preset, SynthConfig, synth};
 use tactalign_sim::tasks::Task;
+
+/// Training allocates and frees activations of megabytes every step; mimalloc
+/// reuses that memory where glibc's malloc maps and zeroes fresh pages each
+/// time (about a tenth of a flow training step at batch 4,096).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 /// Force-labelled recordings of both embodiments with their encoders: a force
 /// probe trained on robot latents is applied to glove latents, raw and aligned.
