@@ -2,11 +2,10 @@
 //!
 //! burn's AdamW updates a parameter in about a dozen element-wise operations (the
 //! two moments, their bias corrections, the square root, the quotient, the decay
-//! and the step), each a pass over memory with a fresh buffer. For the flow's
-//! 2.36 M parameters, AdamW and the gradient clipping took 15 % of a training step
-//! at batch 512. [`FusedAdamW`] computes the same float32 operations in the same
-//! order in one pass (the moments in place), so its updates are burn's bit for bit
-//! (tested). It keeps burn's state type, so the optimizer state in a checkpoint is
+//! and the step), each a pass over memory with a fresh buffer, at every step
+//! whatever the batch size. [`FusedAdamW`] computes the same float32 operations
+//! in the same order in one pass (the moments in place), so its updates are
+//! burn's bit for bit (tested). It keeps burn's state type, so the optimizer state in a checkpoint is
 //! the same either way. Gradient clipping stays burn's
 //! ([`ModuleOptimizer::with_grad_clipping`]).
 
