@@ -30,6 +30,14 @@
 //! them, so it never misses a true neighbour. (Over the 9-D pose alone the bound is much looser: where a fingertip
 //! is held still, thousands of transitions share its pose and differ only in
 //! motion.)
+//!
+//! kiddo splits the tree's levels on the axes in turn, and a group's tree has
+//! about `log2(n / 32)` levels, fewer than 18, so only the first axes are ever
+//! split. Each group's tree therefore takes the axes in order of their spread
+//! over that group's robot transitions ([`SplitOrder`]): where the motion
+//! directions are noise (a fingertip or the object held still) they vary most
+//! and are split first. A permutation of the axes leaves every Euclidean
+//! distance, and so the argument above, unchanged.
 
 use std::collections::BTreeMap;
 use std::num::NonZero;
@@ -210,17 +218,42 @@ fn features(t: &Transition) -> [f64; 18] {
     f
 }
 
+/// The feature axes of one group in order of decreasing variance: the order in
+/// which its k-d tree splits them (see the module docs).
+struct SplitOrder([usize; 18]);
+
+impl SplitOrder {
+    /// The order for the features `points` (`(n, 18)`, `n >= 1`).
+    fn of(points: &[[f64; 18]]) -> Self {
+        let n = points.len() as f64;
+        let variance = |a: usize| {
+            let mean = points.iter().map(|p| p[a]).sum::<f64>() / n;
+            points.iter().map(|p| (p[a] - mean).powi(2)).sum::<f64>() / n
+        };
+        let spread: [f64; 18] = std::array::from_fn(variance);
+        let mut order: [usize; 18] = std::array::from_fn(|a| a);
+        // Stable, so equal spreads keep their axis order.
+        order.sort_by(|&a, &b| spread[b].total_cmp(&spread[a]));
+        Self(order)
+    }
+
+    /// `f` with its axes in this order.
+    fn apply(&self, f: &[f64; 18]) -> [f64; 18] {
+        self.0.map(|a| f[a])
+    }
+}
+
 /// The `n` robot transitions nearest to `query` under `S` with `S < delta`,
 /// nearest first (see the module docs for why the search is exact).
 fn nearest(
-    tree: &ImmutableKdTree<f64, 18>,
+    (tree, order): (&ImmutableKdTree<f64, 18>, &SplitOrder),
     robot: &[Transition],
     query: &Transition,
     n: usize,
     delta: f64,
 ) -> Vec<(f64, usize)> {
     let Some(k) = NonZero::new(n.min(robot.len())) else { return Vec::new() };
-    let f = features(query);
+    let f = order.apply(&features(query));
     let ranked = |items: &mut dyn Iterator<Item = usize>| {
         let mut best: Vec<(f64, usize)> =
             items.map(|j| (similarity(query, &robot[j]), j)).filter(|(s, _)| *s < delta).collect();
@@ -247,6 +280,8 @@ pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<
         let Some(targets) = robot.get(key).filter(|t| !t.is_empty()) else { continue };
         out.counts.human_with_group += queries.len();
         let points: Vec<[f64; 18]> = targets.iter().map(features).collect();
+        let order = SplitOrder::of(&points);
+        let points: Vec<[f64; 18]> = points.iter().map(|f| order.apply(f)).collect();
         let tree = ImmutableKdTree::<f64, 18>::new_from_slice(&points).map_err(|e| DataError::Shape {
             field: "pairs".into(),
             reason: format!("cannot build the k-d tree: {e:?}"),
@@ -254,7 +289,7 @@ pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<
         // On every core, in order (rayon's work stealing spreads the slow queries
         // of held-still fingertips).
         let found: Vec<Vec<(f64, usize)>> =
-            queries.par_iter().map(|q| nearest(&tree, targets, q, cfg.n_nearest, cfg.delta)).collect();
+            queries.par_iter().map(|q| nearest((&tree, &order), targets, q, cfg.n_nearest, cfg.delta)).collect();
         for (q, best) in queries.iter().zip(found) {
             for (s, j) in best {
                 out.counts.within_delta += 1;
