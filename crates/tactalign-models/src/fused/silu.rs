@@ -6,7 +6,10 @@
 //! gradient, their sum) and evaluates `exp` twice, element by element through
 //! libm. In the flow's velocity MLP (three hidden layers of width 1,024) that was
 //! 17 % of a training step. Here the forward pass is one pass and the backward pass
-//! another, each with a branch-free `exp` the compiler vectorises.
+//! another, each with a branch-free `exp` the compiler vectorises, compiled for the
+//! widest vector instructions the CPU has (AVX-512 or AVX2, detected at run time
+//! by `pulp`; SSE2 otherwise). Results are the same bits on every instruction set:
+//! the kernels use no fused multiply-adds.
 //!
 //! Other backends (CUDA) run the composed definition.
 
@@ -108,18 +111,20 @@ impl<B: SiluBackend, C: CheckpointStrategy> SiluBackend for Autodiff<B, C> {
 
 /// The forward kernel.
 fn silu_f32(x: &[f32]) -> Vec<f32> {
-    x.iter().map(|&v| v * sigmoid(v)).collect()
+    pulp::Arch::new().dispatch(|| x.iter().map(|&v| v * sigmoid(v)).collect())
 }
 
 /// The backward kernel: `grad * s (1 + x (1 - s))`.
 fn silu_backward_f32(x: &[f32], grad: &[f32]) -> Vec<f32> {
-    x.iter()
-        .zip(grad)
-        .map(|(&v, &g)| {
-            let s = sigmoid(v);
-            g * s * (1.0 + v * (1.0 - s))
-        })
-        .collect()
+    pulp::Arch::new().dispatch(|| {
+        x.iter()
+            .zip(grad)
+            .map(|(&v, &g)| {
+                let s = sigmoid(v);
+                g * s * (1.0 + v * (1.0 - s))
+            })
+            .collect()
+    })
 }
 
 /// `1 / (1 + e^-x)`, branch-free.
@@ -134,15 +139,22 @@ fn sigmoid(x: f32) -> f32 {
 /// error within 2 ulp on `[-87, 88]` (tested); inputs are clamped to
 /// `[-87.3, 88.3]`, where `2^n` stays a normal number, so far below it gives about
 /// `1e-38` and far above about `2e38`, and the sigmoid stays exact at its limits.
+///
+/// `n` comes out as an integer from the bits of `x log2(e) + 1.5 * 2^23`, not by a
+/// float-to-int cast: Rust's casts saturate, and the saturating cast keeps the
+/// loops from vectorising.
 #[inline(always)]
 fn exp(x: f32) -> f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;
-    // Adding and removing 1.5 * 2^23 rounds to the nearest integer.
+    // Adding and removing 1.5 * 2^23 rounds to the nearest integer; in between,
+    // the low mantissa bits hold that integer (|n| <= 127 < 2^22).
     const ROUND: f32 = 12_582_912.0;
     let x = x.clamp(-87.3, 88.3);
-    let n = (x * LOG2E + ROUND) - ROUND;
+    let shifted = x * LOG2E + ROUND;
+    let n = shifted - ROUND;
+    let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits()); // n as a two's-complement u32
     let r = x - n * LN2_HI - n * LN2_LO;
     let p = 1.987_569_1e-4;
     let p = p * r + 1.398_199_9e-3;
@@ -151,7 +163,7 @@ fn exp(x: f32) -> f32 {
     let p = p * r + 1.666_666_5e-1;
     let p = p * r + 5e-1;
     let er = p * r * r + r + 1.0;
-    er * f32::from_bits(((n as i32 + 127) as u32) << 23)
+    er * f32::from_bits(n_bits.wrapping_add(127) << 23)
 }
 
 #[cfg(test)]
