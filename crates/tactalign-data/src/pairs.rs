@@ -27,9 +27,9 @@
 //! the search takes the `N` Euclidean-nearest transitions; if all `N` have
 //! `S < delta`, the `N`-th best of them is such a bound `b` (else `b = delta`),
 //! and it re-ranks every transition within distance `b`: none outside can beat
-//! them, so it never misses a true neighbour. (Over the 9-D pose alone the bound is much looser: where a fingertip
-//! is held still, thousands of transitions share its pose and differ only in
-//! motion.)
+//! them, so it never misses a true neighbour. (Over the 9-D pose alone the bound
+//! is much looser: where a fingertip is held still, thousands of transitions
+//! share its pose and differ only in motion.)
 //!
 //! kiddo splits the tree's levels on the axes in turn, and a group's tree has
 //! about `log2(n / 32)` levels, fewer than 18, so only the first axes are ever
@@ -279,9 +279,9 @@ pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<
     for (key, queries) in human {
         let Some(targets) = robot.get(key).filter(|t| !t.is_empty()) else { continue };
         out.counts.human_with_group += queries.len();
-        let points: Vec<[f64; 18]> = targets.iter().map(features).collect();
+        let mut points: Vec<[f64; 18]> = targets.iter().map(features).collect();
         let order = SplitOrder::of(&points);
-        let points: Vec<[f64; 18]> = points.iter().map(|f| order.apply(f)).collect();
+        points.iter_mut().for_each(|f| *f = order.apply(f));
         let tree = ImmutableKdTree::<f64, 18>::new_from_slice(&points).map_err(|e| DataError::Shape {
             field: "pairs".into(),
             reason: format!("cannot build the k-d tree: {e:?}"),

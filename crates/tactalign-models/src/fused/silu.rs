@@ -8,8 +8,9 @@
 //! 17 % of a training step. Here the forward pass is one pass and the backward pass
 //! another, each with a branch-free `exp` the compiler vectorises, compiled for the
 //! widest vector instructions the CPU has (AVX-512 or AVX2, detected at run time
-//! by `pulp`; SSE2 otherwise). Results are the same bits on every instruction set:
-//! the kernels use no fused multiply-adds.
+//! by `pulp`; SSE2 otherwise). Rust never fuses `a * b + c` into one rounding, so
+//! the results are the same bits on every instruction set (tested against the
+//! same arithmetic outside the dispatch).
 //!
 //! Other backends (CUDA) run the composed definition.
 
@@ -184,6 +185,24 @@ mod tests {
     }
 
     /// The fused op and its gradient against burn's composed SiLU.
+    #[test]
+    fn vectorised_kernels_give_the_scalar_bits() {
+        let x: Vec<f32> = (0..4099).map(|i| (i as f32 - 2049.0) * 0.0437).collect();
+        let g: Vec<f32> = (0..4099).map(|i| ((i * 7) % 11) as f32 - 5.0).collect();
+        let bits = |v: Vec<f32>| v.into_iter().map(f32::to_bits).collect::<Vec<_>>();
+        let forward: Vec<f32> = x.iter().map(|&v| v * sigmoid(v)).collect();
+        let backward: Vec<f32> = x
+            .iter()
+            .zip(&g)
+            .map(|(&v, &g)| {
+                let s = sigmoid(v);
+                g * s * (1.0 + v * (1.0 - s))
+            })
+            .collect();
+        assert_eq!(bits(silu_f32(&x)), bits(forward));
+        assert_eq!(bits(silu_backward_f32(&x, &g)), bits(backward));
+    }
+
     #[test]
     fn fused_silu_matches_the_composed_one() {
         let device = Device::flex().autodiff();
