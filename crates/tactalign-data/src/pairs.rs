@@ -34,7 +34,7 @@
 //! kiddo splits the tree's levels on the axes in turn, and a group's tree has
 //! about `log2(n / 32)` levels, fewer than 18, so only the first axes are ever
 //! split. Each group's tree therefore takes the axes in order of their spread
-//! over that group's robot transitions ([`SplitOrder`]): where the motion
+//! over that group's robot transitions (`SplitOrder`): where the motion
 //! directions are noise (a fingertip or the object held still) they vary most
 //! and are split first. A permutation of the axes leaves every Euclidean
 //! distance, and so the argument above, unchanged.
