@@ -769,7 +769,11 @@ fn print_alignment(w: &mut impl Write, result: &AlignmentReport) -> anyhow::Resu
         writeln!(w, "  {k:>3} Euler steps: EMD(g(H), R) {after:.3}, gap closed {gap:.1} %")?;
     }
     let e2 = &result.emd_2d;
-    writeln!(w, "2-D embedding: EMD {:.4} -> {:.4}: reduction {:.1} %", e2.before, e2.after, 100.0 * e2.reduction)?;
+    write!(w, "2-D embedding: EMD {:.4} -> {:.4}: reduction {:.1} %", e2.before, e2.after, 100.0 * e2.reduction)?;
+    match e2.subsample_span() {
+        Some((lo, hi)) => writeln!(w, " (subsamples {:.1} to {:.1} %)", 100.0 * lo, 100.0 * hi)?,
+        None => writeln!(w)?,
+    }
     let axes = |m: [f64; 3]| format!("{:.3} / {:.3} / {:.3}", m[0], m[1], m[2]);
     if let Some(f) = &result.force_l1 {
         writeln!(w, "force L1 (Fx / Fy / Fz, N): R->R {}", axes(f.r2r.mean))?;

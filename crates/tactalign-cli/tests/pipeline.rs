@@ -192,6 +192,8 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     for key in ["before", "after", "reduction"] {
         assert!(report["emd_2d"][key].as_f64().unwrap().is_finite(), "emd_2d.{key}: {report}");
     }
+    let each = report["emd_2d"]["subsample_reductions"].as_array().unwrap();
+    assert_eq!(each.len() as u64, report["n_seeds"].as_u64().unwrap(), "one 2-D reduction per subsample: {report}");
     for key in ["r2r", "h2r_raw", "h2r_aligned"] {
         for stat in ["mean", "std"] {
             let axes = report["force_l1"][key][stat].as_array().unwrap();

@@ -216,6 +216,10 @@ pub fn alignment_report(
     let _ =
         writeln!(s, "| ours | {:.4} | {:.4} | {:.4} | {:.1} % |", e2.before, e2.after, e2.floor, 100.0 * e2.reduction);
     let _ = writeln!(s, "| paper (UMAP) | {:.3} | {:.3} | | {:.0} % |\n", p[0], p[1], 100.0 * p[2]);
+    if !e2.subsample_reductions.is_empty() {
+        let each: Vec<String> = e2.subsample_reductions.iter().map(|x| format!("{:.1} %", 100.0 * x)).collect();
+        let _ = writeln!(s, "The reduction of each seeded subsample on its own: {}.\n", each.join(", "));
+    }
     if let Some(f) = &r.force_l1 {
         let _ = writeln!(
             s,

@@ -59,6 +59,18 @@ pub struct Emd2d {
     pub floor: f64,
     /// `1 - after / before`.
     pub reduction: f64,
+    /// `1 - after / before` of each seeded subsample on its own, in seed order:
+    /// how much the figure moves with the subsample and its layout.
+    #[serde(default)]
+    pub subsample_reductions: Vec<f64>,
+}
+
+impl Emd2d {
+    /// The smallest and largest of [`Emd2d::subsample_reductions`], if any.
+    pub fn subsample_span(&self) -> Option<(f64, f64)> {
+        let r = &self.subsample_reductions;
+        (!r.is_empty()).then(|| r.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x))))
+    }
 }
 
 /// The force probe across embodiments: L1 error per axis (Fx, Fy, Fz, newtons),
@@ -190,6 +202,7 @@ pub fn evaluate_alignment(
     let pick = |values: &[f32], rows: &[usize]| pick_rows(values, d, rows);
     let align = |rows: &[usize]| std.apply(&flow.align_values(&pick(&human.values, rows), flow.spec.flow.euler_steps));
     let mut sums = [0.0; 6]; // before, after, floor; then on the 2-D embedding
+    let mut subsample_reductions = Vec::with_capacity(seeds);
     let mut embedded: Option<Embedded> = None;
     for seed in 0..seeds {
         let (h_rows, r_rows) = subsample(seed, human.len(), robot.len(), n);
@@ -207,9 +220,13 @@ pub fn evaluate_alignment(
         let flat = [0, 1, 2, 3].map(|i| flat[i].as_slice());
         for (k, (sets, dim)) in [(sets.each_ref().map(Vec::as_slice), d), (flat, 2)].into_iter().enumerate() {
             let [hs, gs, ra, rb] = sets;
-            sums[3 * k] += emd(hs, ra, dim)?;
-            sums[3 * k + 1] += emd(gs, ra, dim)?;
+            let (before, after) = (emd(hs, ra, dim)?, emd(gs, ra, dim)?);
+            sums[3 * k] += before;
+            sums[3 * k + 1] += after;
             sums[3 * k + 2] += emd(rb, ra, dim)?;
+            if dim == 2 {
+                subsample_reductions.push(1.0 - after / before);
+            }
         }
     }
     let [before, after, floor, before_2d, after_2d, floor_2d] = sums.map(|v| v / seeds as f64);
@@ -235,6 +252,7 @@ pub fn evaluate_alignment(
             after: after_2d,
             floor: floor_2d,
             reduction: 1.0 - after_2d / before_2d,
+            subsample_reductions,
         },
         force_l1: None,
         oracle: None,
