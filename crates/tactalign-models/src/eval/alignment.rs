@@ -224,8 +224,8 @@ pub fn evaluate_alignment(
             sums[3 * k] += before;
             sums[3 * k + 1] += after;
             sums[3 * k + 2] += emd(rb, ra, dim)?;
-            if dim == 2 {
-                subsample_reductions.push(1.0 - after / before);
+            if k == 1 {
+                subsample_reductions.push(1.0 - after / before); // on the 2-D embedding
             }
         }
     }
