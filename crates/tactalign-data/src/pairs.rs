@@ -243,31 +243,47 @@ impl SplitOrder {
     }
 }
 
-/// The `n` robot transitions nearest to `query` under `S` with `S < delta`,
-/// nearest first (see the module docs for why the search is exact).
-fn nearest(
-    (tree, order): (&ImmutableKdTree<f64, 18>, &SplitOrder),
-    robot: &[Transition],
-    query: &Transition,
-    n: usize,
-    delta: f64,
-) -> Vec<(f64, usize)> {
-    let Some(k) = NonZero::new(n.min(robot.len())) else { return Vec::new() };
-    let f = order.apply(&features(query));
-    let ranked = |items: &mut dyn Iterator<Item = usize>| {
-        let mut best: Vec<(f64, usize)> =
-            items.map(|j| (similarity(query, &robot[j]), j)).filter(|(s, _)| *s < delta).collect();
-        best.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        best.truncate(n);
-        best
-    };
-    let seed =
-        ranked(&mut tree.query(&f).nearest_n::<SquaredEuclidean<f64>>(k).execute().iter().map(|r| r.item as usize));
-    let bound = if seed.len() == n { seed[n - 1].0 } else { delta };
-    // A hair wider than `bound` so that rounding cannot drop a tie at `S = bound`.
-    let radius = bound * bound * (1.0 + 1e-9) + 1e-12;
-    let within = tree.query(&f).within::<SquaredEuclidean<f64>>(radius).unsorted().execute();
-    ranked(&mut within.iter().map(|r| r.item as usize))
+/// The robot transitions of one group with their k-d tree, whose axes are in
+/// the group's `SplitOrder`.
+struct GroupIndex<'a> {
+    robot: &'a [Transition],
+    order: SplitOrder,
+    tree: ImmutableKdTree<f64, 18>,
+}
+
+impl<'a> GroupIndex<'a> {
+    /// The index of `robot` (non-empty).
+    fn new(robot: &'a [Transition]) -> Result<Self> {
+        let mut points: Vec<[f64; 18]> = robot.iter().map(features).collect();
+        let order = SplitOrder::of(&points);
+        points.iter_mut().for_each(|f| *f = order.apply(f));
+        let tree = ImmutableKdTree::new_from_slice(&points).map_err(|e| DataError::Shape {
+            field: "pairs".into(),
+            reason: format!("cannot build the k-d tree: {e:?}"),
+        })?;
+        Ok(Self { robot, order, tree })
+    }
+
+    /// The `n` robot transitions nearest to `query` under `S` with `S < delta`,
+    /// nearest first (see the module docs for why the search is exact).
+    fn nearest(&self, query: &Transition, n: usize, delta: f64) -> Vec<(f64, usize)> {
+        let Some(k) = NonZero::new(n.min(self.robot.len())) else { return Vec::new() };
+        let f = self.order.apply(&features(query));
+        let ranked = |items: &mut dyn Iterator<Item = usize>| {
+            let mut best: Vec<(f64, usize)> =
+                items.map(|j| (similarity(query, &self.robot[j]), j)).filter(|(s, _)| *s < delta).collect();
+            best.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            best.truncate(n);
+            best
+        };
+        let seed = self.tree.query(&f).nearest_n::<SquaredEuclidean<f64>>(k).execute();
+        let seed = ranked(&mut seed.iter().map(|r| r.item as usize));
+        let bound = if seed.len() == n { seed[n - 1].0 } else { delta };
+        // A hair wider than `bound` so that rounding cannot drop a tie at `S = bound`.
+        let radius = bound * bound * (1.0 + 1e-9) + 1e-12;
+        let within = self.tree.query(&f).within::<SquaredEuclidean<f64>>(radius).unsorted().execute();
+        ranked(&mut within.iter().map(|r| r.item as usize))
+    }
 }
 
 /// Pseudo-pairs between the human and robot transition groups.
@@ -279,17 +295,11 @@ pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<
     for (key, queries) in human {
         let Some(targets) = robot.get(key).filter(|t| !t.is_empty()) else { continue };
         out.counts.human_with_group += queries.len();
-        let mut points: Vec<[f64; 18]> = targets.iter().map(features).collect();
-        let order = SplitOrder::of(&points);
-        points.iter_mut().for_each(|f| *f = order.apply(f));
-        let tree = ImmutableKdTree::<f64, 18>::new_from_slice(&points).map_err(|e| DataError::Shape {
-            field: "pairs".into(),
-            reason: format!("cannot build the k-d tree: {e:?}"),
-        })?;
+        let index = GroupIndex::new(targets)?;
         // On every core, in order (rayon's work stealing spreads the slow queries
         // of held-still fingertips).
         let found: Vec<Vec<(f64, usize)>> =
-            queries.par_iter().map(|q| nearest((&tree, &order), targets, q, cfg.n_nearest, cfg.delta)).collect();
+            queries.par_iter().map(|q| index.nearest(q, cfg.n_nearest, cfg.delta)).collect();
         for (q, best) in queries.iter().zip(found) {
             for (s, j) in best {
                 out.counts.within_delta += 1;

@@ -112,20 +112,25 @@ impl<B: SiluBackend, C: CheckpointStrategy> SiluBackend for Autodiff<B, C> {
 
 /// The forward kernel.
 fn silu_f32(x: &[f32]) -> Vec<f32> {
-    pulp::Arch::new().dispatch(|| x.iter().map(|&v| v * sigmoid(v)).collect())
+    pulp::Arch::new().dispatch(|| x.iter().map(|&v| silu_at(v)).collect())
 }
 
-/// The backward kernel: `grad * s (1 + x (1 - s))`.
+/// The backward kernel.
 fn silu_backward_f32(x: &[f32], grad: &[f32]) -> Vec<f32> {
-    pulp::Arch::new().dispatch(|| {
-        x.iter()
-            .zip(grad)
-            .map(|(&v, &g)| {
-                let s = sigmoid(v);
-                g * s * (1.0 + v * (1.0 - s))
-            })
-            .collect()
-    })
+    pulp::Arch::new().dispatch(|| x.iter().zip(grad).map(|(&v, &g)| silu_grad_at(v, g)).collect())
+}
+
+/// `x sigmoid(x)`.
+#[inline(always)]
+fn silu_at(x: f32) -> f32 {
+    x * sigmoid(x)
+}
+
+/// The gradient through SiLU at `x`: `grad * s (1 + x (1 - s))`, `s = sigmoid(x)`.
+#[inline(always)]
+fn silu_grad_at(x: f32, grad: f32) -> f32 {
+    let s = sigmoid(x);
+    grad * s * (1.0 + x * (1.0 - s))
 }
 
 /// `1 / (1 + e^-x)`, branch-free.
@@ -190,15 +195,9 @@ mod tests {
         let x: Vec<f32> = (0..4099).map(|i| (i as f32 - 2049.0) * 0.0437).collect();
         let g: Vec<f32> = (0..4099).map(|i| ((i * 7) % 11) as f32 - 5.0).collect();
         let bits = |v: Vec<f32>| v.into_iter().map(f32::to_bits).collect::<Vec<_>>();
-        let forward: Vec<f32> = x.iter().map(|&v| v * sigmoid(v)).collect();
-        let backward: Vec<f32> = x
-            .iter()
-            .zip(&g)
-            .map(|(&v, &g)| {
-                let s = sigmoid(v);
-                g * s * (1.0 + v * (1.0 - s))
-            })
-            .collect();
+        // The same element functions, compiled at this build's baseline.
+        let forward: Vec<f32> = x.iter().map(|&v| silu_at(v)).collect();
+        let backward: Vec<f32> = x.iter().zip(&g).map(|(&v, &g)| silu_grad_at(v, g)).collect();
         assert_eq!(bits(silu_f32(&x)), bits(forward));
         assert_eq!(bits(silu_backward_f32(&x, &g)), bits(backward));
     }
