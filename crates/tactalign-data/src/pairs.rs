@@ -19,30 +19,35 @@
 //! pose is known everywhere take part. A pair joins the latents of
 //! `(episode, frame i, fingertip k)` on each side.
 //!
-//! Search: a k-d tree (kiddo) over all 18 features `f = (p, o, lambda dp, lambda
-//! do)` of every robot transition finds candidates by Euclidean distance, and
-//! candidates are re-ranked exactly by `S`. Because `S >= |f^h - f^r|` (a sum of
-//! the norms of four blocks is at least the norm of their concatenation), a robot
+//! Search: an exact scan of each group's robot transitions by Euclidean
+//! distance over all 18 features `f = (p, o, lambda dp, lambda do)`, whose
+//! candidates are re-ranked by `S`. Because `S >= |f^h - f^r|` (a sum of the
+//! norms of four blocks is at least the norm of their concatenation), a robot
 //! transition with `S <= b` lies within Euclidean distance `b` of the query. So
-//! the search takes the `N` Euclidean-nearest transitions; if all `N` have
-//! `S < delta`, the `N`-th best of them is such a bound `b` (else `b = delta`),
-//! and it re-ranks every transition within distance `b`: none outside can beat
-//! them, so it never misses a true neighbour. (Over the 9-D pose alone the bound
-//! is much looser: where a fingertip is held still, thousands of transitions
-//! share its pose and differ only in motion.)
+//! each query keeps its `N` best transitions by `S` so far and the bound `b`
+//! they give (`delta` until it has `N`), and computes `S` only for transitions
+//! within distance `b`: none farther can beat them, so it never misses a true
+//! neighbour. The scan visits every eighth run of transitions first, so that
+//! the bound is tight early.
 //!
-//! kiddo splits the tree's levels on the axes in turn, and a group's tree has
-//! about `log2(n / 32)` levels, fewer than 18, so only the first axes are ever
-//! split. Each group's tree therefore takes the axes in order of their spread
-//! over that group's robot transitions (`SplitOrder`): where the motion
-//! directions are noise (a fingertip or the object held still) they vary most
-//! and are split first. A permutation of the axes leaves every Euclidean
-//! distance, and so the argument above, unchanged.
+//! The distances are screened in `f32`, as `|q|^2 + |r|^2 - 2 q.r` over
+//! features centred on the group's mean, eight queries against a run of robot
+//! transitions at a time in SIMD registers (`pulp`, dispatched at run time).
+//! The screen is widened by a bound on its rounding error (see
+//! `Screen::threshold`), so it can only let more candidates through, never
+//! fewer; `S` itself is computed in `f64` from the features as given.
+//!
+//! Why not a k-d tree: at 100 fps most frame-to-frame motions are below the pose
+//! noise, so the motion directions are noise and a group's features spread over
+//! about ten dimensions. A k-d tree over 25,000 such points visits most of its
+//! leaves for every query; the scan does the same arithmetic without the
+//! branching (see README "Pair search").
 
 use std::collections::BTreeMap;
 use std::num::NonZero;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use pulp::{Simd, WithSimd};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -210,79 +215,341 @@ pub struct Pairs {
     pub counts: PairCounts,
 }
 
-/// The 18 features a transition is searched by: `(p, o, lambda dp, lambda do)`.
+/// The 18 features a transition is searched by, fingertip terms first:
+/// `(p, lambda dp)` (6) then `(o, lambda do)` (12).
 fn features(t: &Transition) -> [f64; 18] {
     let mut f = [0.0; 18];
-    f[..9].copy_from_slice(&t.pose);
-    f[9..].copy_from_slice(&t.motion);
+    f[..3].copy_from_slice(&t.pose[..3]);
+    f[3..6].copy_from_slice(&t.motion[..3]);
+    f[6..12].copy_from_slice(&t.pose[3..]);
+    f[12..].copy_from_slice(&t.motion[3..]);
     f
 }
 
-/// The feature axes of one group in order of decreasing variance: the order in
-/// which its k-d tree splits them (see the module docs).
-struct SplitOrder([usize; 18]);
+/// Feature axes of the fingertip terms; the rest are the object's.
+const FINGERTIP: usize = 6;
 
-impl SplitOrder {
-    /// The order for the features `points` (`(n, 18)`, `n >= 1`).
-    fn of(points: &[[f64; 18]]) -> Self {
-        let n = points.len() as f64;
-        let variance = |a: usize| {
-            let mean = points.iter().map(|p| p[a]).sum::<f64>() / n;
-            points.iter().map(|p| (p[a] - mean).powi(2)).sum::<f64>() / n
-        };
-        let spread: [f64; 18] = std::array::from_fn(variance);
-        let mut order: [usize; 18] = std::array::from_fn(|a| a);
-        // Stable, so equal spreads keep their axis order.
-        order.sort_by(|&a, &b| spread[b].total_cmp(&spread[a]));
-        Self(order)
-    }
+/// Rows of a run: the squared norms (whole, fingertip part, object part), then
+/// the 18 features.
+const ROWS: usize = 3 + 18;
 
-    /// `f` with its axes in this order.
-    fn apply(&self, f: &[f64; 18]) -> [f64; 18] {
-        self.0.map(|a| f[a])
-    }
+/// Queries per parallel task (a multiple of `QUERY_BLOCK`).
+const QUERIES_PER_TASK: usize = 64;
+
+/// Queries screened together against each run of robot transitions.
+const QUERY_BLOCK: usize = 8;
+
+/// Runs of robot transitions a query's bound is first tightened on: the scan
+/// visits every `STRIDE`-th run, then the next, and so on.
+const STRIDE: usize = 8;
+
+/// Unit roundoff of `f32`.
+const U: f64 = f32::EPSILON as f64 / 2.0;
+
+/// `x` centred on `centre`: the fingertip part's and the object part's squared
+/// norms in `f32`, the features in `f32`, and the norm in `f64`.
+fn centred(f: &[f64; 18], centre: &[f64; 18]) -> ([f32; 3], [f32; 18], f64) {
+    let c: [f32; 18] = std::array::from_fn(|a| (f[a] - centre[a]) as f32);
+    let square = |x: &[f32]| x.iter().map(|v| v * v).sum::<f32>();
+    let norms = [square(&c), square(&c[..FINGERTIP]), square(&c[FINGERTIP..])];
+    let radius = f.iter().zip(centre).map(|(v, m)| (v - m) * (v - m)).sum::<f64>().sqrt();
+    (norms, c, radius)
 }
 
-/// The robot transitions of one group with their k-d tree, whose axes are in
-/// the group's `SplitOrder`.
+/// The robot transitions of one group laid out for the scan: runs of `lanes`
+/// transitions (two SIMD vectors), each run holding `ROWS` rows of `lanes`
+/// values in `f32`: their parts' squared norms, then their centred features.
 struct GroupIndex<'a> {
     robot: &'a [Transition],
-    order: SplitOrder,
-    tree: ImmutableKdTree<f64, 18>,
+    /// The robot features' mean, subtracted from both sides.
+    centre: [f64; 18],
+    /// Transitions per run.
+    lanes: usize,
+    /// `(runs, ROWS, lanes)`; padding lanes have infinite norms.
+    runs: Vec<f32>,
+    /// The largest centred robot feature norm.
+    robot_radius: f64,
+}
+
+/// Transitions per run of the instruction set `pulp` dispatches to here.
+struct RunWidth;
+
+impl WithSimd for RunWidth {
+    type Output = usize;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, _: S) -> usize {
+        2 * S::F32_LANES
+    }
 }
 
 impl<'a> GroupIndex<'a> {
     /// The index of `robot` (non-empty).
-    fn new(robot: &'a [Transition]) -> Result<Self> {
-        let mut points: Vec<[f64; 18]> = robot.iter().map(features).collect();
-        let order = SplitOrder::of(&points);
-        points.iter_mut().for_each(|f| *f = order.apply(f));
-        let tree = ImmutableKdTree::new_from_slice(&points).map_err(|e| DataError::Shape {
-            field: "pairs".into(),
-            reason: format!("cannot build the k-d tree: {e:?}"),
-        })?;
-        Ok(Self { robot, order, tree })
+    fn new(robot: &'a [Transition]) -> Self {
+        let features: Vec<[f64; 18]> = robot.iter().map(features).collect();
+        let mut centre = [0.0; 18];
+        for f in &features {
+            centre.iter_mut().zip(f).for_each(|(c, v)| *c += v);
+        }
+        centre.iter_mut().for_each(|c| *c /= features.len().max(1) as f64);
+        let lanes = pulp::Arch::new().dispatch(RunWidth);
+        let mut runs = vec![0.0; robot.len().div_ceil(lanes) * ROWS * lanes];
+        for run in runs.chunks_exact_mut(ROWS * lanes) {
+            run[..3 * lanes].fill(f32::INFINITY);
+        }
+        let mut robot_radius: f64 = 0.0;
+        for (j, f) in features.iter().enumerate() {
+            let run = &mut runs[j / lanes * ROWS * lanes..][..ROWS * lanes];
+            let (norms, values, radius) = centred(f, &centre);
+            for (row, v) in norms.into_iter().chain(values).enumerate() {
+                run[row * lanes + j % lanes] = v;
+            }
+            robot_radius = robot_radius.max(radius);
+        }
+        Self { robot, centre, lanes, runs, robot_radius }
     }
 
-    /// The `n` robot transitions nearest to `query` under `S` with `S < delta`,
-    /// nearest first (see the module docs for why the search is exact).
-    fn nearest(&self, query: &Transition, n: usize, delta: f64) -> Vec<(f64, usize)> {
-        let Some(k) = NonZero::new(n.min(self.robot.len())) else { return Vec::new() };
-        let f = self.order.apply(&features(query));
-        let ranked = |items: &mut dyn Iterator<Item = usize>| {
-            let mut best: Vec<(f64, usize)> =
-                items.map(|j| (similarity(query, &self.robot[j]), j)).filter(|(s, _)| *s < delta).collect();
-            best.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            best.truncate(n);
-            best
-        };
-        let seed = self.tree.query(&f).nearest_n::<SquaredEuclidean<f64>>(k).execute();
-        let seed = ranked(&mut seed.iter().map(|r| r.item as usize));
-        let bound = if seed.len() == n { seed[n - 1].0 } else { delta };
-        // A hair wider than `bound` so that rounding cannot drop a tie at `S = bound`.
-        let radius = bound * bound * (1.0 + 1e-9) + 1e-12;
-        let within = self.tree.query(&f).within::<SquaredEuclidean<f64>>(radius).unsorted().execute();
-        ranked(&mut within.iter().map(|r| r.item as usize))
+    /// For each of `queries`, the `n` robot transitions nearest under `S` with
+    /// `S < delta`, nearest first (ties by index).
+    fn nearest(&self, queries: &[Transition], n: usize, delta: f64) -> Vec<Vec<(f64, usize)>> {
+        pulp::Arch::new().dispatch(Scan { index: self, queries, n, delta })
+    }
+}
+
+/// The `f32` screens of one query: which part distances, as the scan computes
+/// them, may belong to a robot transition with `S <= b`.
+///
+/// The scan computes each part's squared distance `D~` from the `f32`
+/// features as `|q|^2 + |r|^2 - 2 q.r`. With `M` the sum of the two centred
+/// feature norms and `u` the unit roundoff of `f32`: rounding the features to
+/// `f32` moves each part's distance by at most `u M`; the norms and the dot
+/// product (at most 12 terms, fused or not) put `D~` within `64 u M^2` of the
+/// rounded features' squared distance (Higham's `gamma_n`, with room to spare).
+/// A transition with `S <= b` has part distances `a + c <= b`, so
+///
+/// - `D~_f + D~_o <= (b + 2 u M)^2 + 2 * 64 u M^2` (the Euclidean screen, widened
+///   a further `4 u` for the sum's rounding), and
+/// - `sqrt(D~_f - 64 u M^2) + sqrt(D~_o - 64 u M^2) <= b + 2 u M` (each root
+///   taken as 0 below 0; widened `8 u` for the roots' and sum's rounding).
+///
+/// Both only let more transitions through, never fewer.
+struct Screen {
+    /// `2 u M`.
+    feature_slack: f64,
+    /// `64 u M^2`.
+    product_slack: f64,
+}
+
+impl Screen {
+    /// The screen of a query with centred feature norm `query_radius` against
+    /// robot transitions of centred norms up to `robot_radius`.
+    fn new(query_radius: f64, robot_radius: f64) -> Self {
+        let m = query_radius + robot_radius;
+        Self { feature_slack: 2.0 * U * m, product_slack: 64.0 * U * m * m }
+    }
+
+    /// The limits for a bound `b`: on `D~`, on the parts' root sum, and the
+    /// amounts taken off `D~_f` and `D~_o` before their roots.
+    fn limits(&self, b: f64) -> [f32; 4] {
+        let t = b + self.feature_slack;
+        let euclidean = (t * t + self.product_slack) * (1.0 + 4.0 * U);
+        let roots = t * (1.0 + 8.0 * U);
+        let up = |x: f64| (x as f32).next_up();
+        [up(euclidean), up(roots), up(self.product_slack), up(2.0 * self.product_slack)]
+    }
+}
+
+/// `|q_i|^2 + |r|^2 - 2 q_i . r` of each query `i` of a block (`scaled` its
+/// `-2 q`, `norms` its squared norms) against the run's two vectors of lanes.
+#[inline(always)]
+fn distances<S: Simd>(
+    simd: S,
+    run: &[f32],
+    lanes: usize,
+    scaled: &[[f32; 18]; QUERY_BLOCK],
+    norms: &[[f32; 3]; QUERY_BLOCK],
+) -> [[S::f32s; 2]; QUERY_BLOCK] {
+    let robot_norms = row::<S>(run, lanes, 0);
+    let (r0, r1) = (robot_norms[0], robot_norms[1]);
+    let mut acc = [[r0, r1]; QUERY_BLOCK];
+    for i in 0..QUERY_BLOCK {
+        let norm = simd.splat_f32s(norms[i][0]);
+        acc[i][0] = simd.add_f32s(r0, norm);
+        acc[i][1] = simd.add_f32s(r1, norm);
+    }
+    for axis in 0..18 {
+        let values = row::<S>(run, lanes, 3 + axis);
+        let (v0, v1) = (values[0], values[1]);
+        for i in 0..QUERY_BLOCK {
+            let q = simd.splat_f32s(scaled[i][axis]);
+            acc[i][0] = simd.mul_add_e_f32s(q, v0, acc[i][0]);
+            acc[i][1] = simd.mul_add_e_f32s(q, v1, acc[i][1]);
+        }
+    }
+    acc
+}
+
+/// Row `k` of a run of `lanes` transitions, as SIMD vectors.
+#[inline(always)]
+fn row<S: Simd>(run: &[f32], lanes: usize, k: usize) -> &[S::f32s] {
+    S::as_simd_f32s(&run[k * lanes..][..lanes]).0
+}
+
+/// `D~_f` for vector `v` of a run: the fingertip part's squared distance
+/// from a query with squared fingertip norm `query_norm` and features times
+/// -2 `scaled`.
+#[inline(always)]
+fn fingertip_distance<S: Simd>(
+    simd: S,
+    run: &[f32],
+    lanes: usize,
+    v: usize,
+    query_norm: f32,
+    scaled: &[f32; 18],
+) -> S::f32s {
+    let mut d = simd.add_f32s(row::<S>(run, lanes, 1)[v], simd.splat_f32s(query_norm));
+    for axis in 0..FINGERTIP {
+        d = simd.mul_add_e_f32s(simd.splat_f32s(scaled[axis]), row::<S>(run, lanes, 3 + axis)[v], d);
+    }
+    d
+}
+
+/// The lanes a mask sets, as bits (lane 0 lowest): `pulp`'s masks are bits on
+/// AVX-512 and all-ones lanes elsewhere.
+#[inline(always)]
+fn lane_bits<S: Simd>(mask: S::m32s) -> u32 {
+    let bytes: &[u8] = pulp::bytemuck::bytes_of(&mask);
+    match bytes.len() {
+        1 => u32::from(bytes[0]),
+        2 => u32::from(u16::from_le_bytes([bytes[0], bytes[1]])),
+        _ => bytes.chunks_exact(4).enumerate().fold(0, |bits, (l, lane)| bits | u32::from(lane[0] != 0) << l),
+    }
+}
+
+/// One group's scan over blocks of queries (see the module docs).
+struct Scan<'a, 'b> {
+    index: &'b GroupIndex<'a>,
+    queries: &'b [Transition],
+    n: usize,
+    delta: f64,
+}
+
+/// A block of `QUERY_BLOCK` queries as the scan holds them.
+struct Block<'q> {
+    queries: &'q [Transition],
+    /// `-2 q` per query (exact in `f32` once `q` is).
+    scaled: [[f32; 18]; QUERY_BLOCK],
+    /// Squared norms per query: whole, fingertip part, object part; unused
+    /// slots have infinite norms and never pass.
+    norms: [[f32; 3]; QUERY_BLOCK],
+    screens: Vec<Screen>,
+    /// `Screen::limits` of each query's bound so far.
+    limits: Vec<[f32; 4]>,
+    /// The `n` best so far per query, by `(S, index)`.
+    best: Vec<Vec<(f64, usize)>>,
+}
+
+impl<'q> Block<'q> {
+    fn new(queries: &'q [Transition], index: &GroupIndex, n: usize, delta: f64) -> Self {
+        let mut scaled = [[0.0f32; 18]; QUERY_BLOCK];
+        let mut norms = [[f32::INFINITY; 3]; QUERY_BLOCK];
+        let mut screens = Vec::with_capacity(queries.len());
+        for (i, q) in queries.iter().enumerate() {
+            let (part_norms, values, radius) = centred(&features(q), &index.centre);
+            scaled[i] = values.map(|v| -2.0 * v);
+            norms[i] = part_norms;
+            screens.push(Screen::new(radius, index.robot_radius));
+        }
+        let limits = screens.iter().map(|s| s.limits(delta)).collect();
+        Self { queries, scaled, norms, screens, limits, best: vec![Vec::with_capacity(n + 1); queries.len()] }
+    }
+
+    /// Query `i`'s candidate `j` at similarity `s`, kept if among the `n` best.
+    fn offer(&mut self, i: usize, j: usize, s: f64, n: usize, delta: f64) {
+        let kept = &mut self.best[i];
+        let at = kept.partition_point(|&(t, k)| (t, k) < (s, j));
+        if s < delta && at < n {
+            kept.insert(at, (s, j));
+            kept.truncate(n);
+            if kept.len() == n {
+                self.limits[i] = self.screens[i].limits(kept[n - 1].0);
+            }
+        }
+    }
+}
+
+impl Block<'_> {
+    /// Query `i`'s candidates among vector `v` of run `r` (`run`), whose
+    /// computed squared distances are `d`: the lanes that pass both screens,
+    /// offered with their exact `S`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn refine<S: Simd>(
+        &mut self,
+        simd: S,
+        index: &GroupIndex,
+        run: &[f32],
+        (i, r, v): (usize, usize, usize),
+        d: S::f32s,
+        n: usize,
+        delta: f64,
+    ) {
+        let [euclidean, roots, slack_f, slack_o] = self.limits[i].map(|l| simd.splat_f32s(l));
+        let zero = simd.splat_f32s(0.0);
+        // The parts' root sum: the fingertip part computed, the object part the
+        // rest of `d`.
+        let f = fingertip_distance(simd, run, index.lanes, v, self.norms[i][1], &self.scaled[i]);
+        let o = simd.sub_f32s(d, f);
+        let root_f = simd.sqrt_f32s(simd.max_f32s(simd.sub_f32s(f, slack_f), zero));
+        let root_o = simd.sqrt_f32s(simd.max_f32s(simd.sub_f32s(o, slack_o), zero));
+        let pass = simd.and_m32s(
+            simd.less_than_or_equal_f32s(d, euclidean),
+            simd.less_than_or_equal_f32s(simd.add_f32s(root_f, root_o), roots),
+        );
+        let mut bits = lane_bits::<S>(pass);
+        while bits != 0 {
+            let j = r * index.lanes + v * S::F32_LANES + bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if let Some(robot) = index.robot.get(j) {
+                self.offer(i, j, similarity(&self.queries[i], robot), n, delta);
+            }
+        }
+    }
+}
+
+impl WithSimd for Scan<'_, '_> {
+    type Output = Vec<Vec<(f64, usize)>>;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) -> Self::Output {
+        let Self { index, queries, n, delta } = self;
+        let lanes = index.lanes;
+        debug_assert_eq!(lanes, 2 * S::F32_LANES, "the runs are laid out for this instruction set");
+        let n_runs = index.runs.len() / (ROWS * lanes);
+        let mut blocks: Vec<Block> = queries.chunks(QUERY_BLOCK).map(|q| Block::new(q, index, n, delta)).collect();
+        // One stride class of runs at a time, for all blocks: a class is small
+        // enough to stay in cache while every block scans it.
+        for class in 0..STRIDE.min(n_runs) {
+            for block in &mut blocks {
+                for r in (class..n_runs).step_by(STRIDE) {
+                    let run = &index.runs[r * ROWS * lanes..][..ROWS * lanes];
+                    let acc = distances(simd, run, lanes, &block.scaled, &block.norms);
+                    for (i, d) in acc.iter().enumerate().take(block.queries.len()) {
+                        let euclidean = simd.splat_f32s(block.limits[i][0]);
+                        let near = simd.or_m32s(
+                            simd.less_than_or_equal_f32s(d[0], euclidean),
+                            simd.less_than_or_equal_f32s(d[1], euclidean),
+                        );
+                        if simd.first_true_m32s(near) < S::F32_LANES {
+                            for (v, &d) in d.iter().enumerate() {
+                                block.refine(simd, index, run, (i, r, v), d, n, delta);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        blocks.into_iter().flat_map(|b| b.best).collect()
     }
 }
 
@@ -295,11 +562,12 @@ pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<
     for (key, queries) in human {
         let Some(targets) = robot.get(key).filter(|t| !t.is_empty()) else { continue };
         out.counts.human_with_group += queries.len();
-        let index = GroupIndex::new(targets)?;
-        // On every core, in order (rayon's work stealing spreads the slow queries
-        // of held-still fingertips).
-        let found: Vec<Vec<(f64, usize)>> =
-            queries.par_iter().map(|q| index.nearest(q, cfg.n_nearest, cfg.delta)).collect();
+        let index = GroupIndex::new(targets);
+        // On every core, in order.
+        let found: Vec<Vec<(f64, usize)>> = queries
+            .par_chunks(QUERIES_PER_TASK)
+            .flat_map_iter(|block| index.nearest(block, cfg.n_nearest, cfg.delta))
+            .collect();
         for (q, best) in queries.iter().zip(found) {
             for (s, j) in best {
                 out.counts.within_delta += 1;
