@@ -226,12 +226,12 @@ fn features(t: &Transition) -> [f64; 18] {
     f
 }
 
-/// Feature axes of the fingertip terms; the rest are the object's.
-const FINGERTIP: usize = 6;
+/// The feature axes of the four terms of `S`: `p`, `lambda dp`, `o`, `lambda do`.
+const TERMS: [std::ops::Range<usize>; 4] = [0..3, 3..6, 6..12, 12..18];
 
-/// Rows of a run: the squared norms (whole, fingertip part, object part), then
-/// the 18 features.
-const ROWS: usize = 3 + 18;
+/// Rows of a run: the squared norms (whole, then of the first three terms),
+/// then the 18 features.
+const ROWS: usize = 4 + 18;
 
 /// Queries per parallel task (a multiple of `QUERY_BLOCK`).
 const QUERIES_PER_TASK: usize = 64;
@@ -246,12 +246,12 @@ const STRIDE: usize = 8;
 /// Unit roundoff of `f32`.
 const U: f64 = f32::EPSILON as f64 / 2.0;
 
-/// `x` centred on `centre`: the fingertip part's and the object part's squared
-/// norms in `f32`, the features in `f32`, and the norm in `f64`.
-fn centred(f: &[f64; 18], centre: &[f64; 18]) -> ([f32; 3], [f32; 18], f64) {
+/// `f` centred on `centre`: the squared norms in `f32` (whole, then of the first
+/// three terms), the features in `f32`, and the norm in `f64`.
+fn centred(f: &[f64; 18], centre: &[f64; 18]) -> ([f32; 4], [f32; 18], f64) {
     let c: [f32; 18] = std::array::from_fn(|a| (f[a] - centre[a]) as f32);
     let square = |x: &[f32]| x.iter().map(|v| v * v).sum::<f32>();
-    let norms = [square(&c), square(&c[..FINGERTIP]), square(&c[FINGERTIP..])];
+    let norms = [square(&c), square(&c[TERMS[0].clone()]), square(&c[TERMS[1].clone()]), square(&c[TERMS[2].clone()])];
     let radius = f.iter().zip(centre).map(|(v, m)| (v - m) * (v - m)).sum::<f64>().sqrt();
     (norms, c, radius)
 }
@@ -295,7 +295,7 @@ impl<'a> GroupIndex<'a> {
         let lanes = pulp::Arch::new().dispatch(RunWidth);
         let mut runs = vec![0.0; robot.len().div_ceil(lanes) * ROWS * lanes];
         for run in runs.chunks_exact_mut(ROWS * lanes) {
-            run[..3 * lanes].fill(f32::INFINITY);
+            run[..4 * lanes].fill(f32::INFINITY);
         }
         let mut robot_radius: f64 = 0.0;
         for (j, f) in features.iter().enumerate() {
@@ -348,14 +348,16 @@ impl Screen {
         Self { feature_slack: 2.0 * U * m, product_slack: 64.0 * U * m * m }
     }
 
-    /// The limits for a bound `b`: on `D~`, on the parts' root sum, and the
-    /// amounts taken off `D~_f` and `D~_o` before their roots.
+    /// The limits for a bound `b`: on `D~`, on the terms' root sum, and the
+    /// amounts taken off the first three terms' `D~_k` and off the last's
+    /// before their roots.
     fn limits(&self, b: f64) -> [f32; 4] {
         let t = b + self.feature_slack;
         let euclidean = (t * t + self.product_slack) * (1.0 + 4.0 * U);
         let roots = t * (1.0 + 8.0 * U);
+        let rest = 4.0 * self.product_slack + 4.0 * U * euclidean;
         let up = |x: f64| (x as f32).next_up();
-        [up(euclidean), up(roots), up(self.product_slack), up(2.0 * self.product_slack)]
+        [up(euclidean), up(roots), up(self.product_slack), up(rest)]
     }
 }
 
@@ -367,7 +369,7 @@ fn distances<S: Simd>(
     run: &[f32],
     lanes: usize,
     scaled: &[[f32; 18]; QUERY_BLOCK],
-    norms: &[[f32; 3]; QUERY_BLOCK],
+    norms: &[[f32; 4]; QUERY_BLOCK],
 ) -> [[S::f32s; 2]; QUERY_BLOCK] {
     let robot_norms = row::<S>(run, lanes, 0);
     let (r0, r1) = (robot_norms[0], robot_norms[1]);
@@ -378,7 +380,7 @@ fn distances<S: Simd>(
         acc[i][1] = simd.add_f32s(r1, norm);
     }
     for axis in 0..18 {
-        let values = row::<S>(run, lanes, 3 + axis);
+        let values = row::<S>(run, lanes, 4 + axis);
         let (v0, v1) = (values[0], values[1]);
         for i in 0..QUERY_BLOCK {
             let q = simd.splat_f32s(scaled[i][axis]);
@@ -395,23 +397,32 @@ fn row<S: Simd>(run: &[f32], lanes: usize, k: usize) -> &[S::f32s] {
     S::as_simd_f32s(&run[k * lanes..][..lanes]).0
 }
 
-/// `D~_f` for vector `v` of a run: the fingertip part's squared distance
-/// from a query with squared fingertip norm `query_norm` and features times
-/// -2 `scaled`.
+/// One term's `D~_k` for vector `v` of a run: its squared distance from a
+/// query with that term's squared norm `query_norm` and features times -2
+/// `scaled`, the run's norms of the term in row `norm_row`.
 #[inline(always)]
-fn fingertip_distance<S: Simd>(
+#[allow(clippy::too_many_arguments)]
+fn term_distance<S: Simd>(
     simd: S,
     run: &[f32],
     lanes: usize,
     v: usize,
+    norm_row: usize,
     query_norm: f32,
     scaled: &[f32; 18],
+    axes: std::ops::Range<usize>,
 ) -> S::f32s {
-    let mut d = simd.add_f32s(row::<S>(run, lanes, 1)[v], simd.splat_f32s(query_norm));
-    for axis in 0..FINGERTIP {
-        d = simd.mul_add_e_f32s(simd.splat_f32s(scaled[axis]), row::<S>(run, lanes, 3 + axis)[v], d);
+    let mut d = simd.add_f32s(row::<S>(run, lanes, norm_row)[v], simd.splat_f32s(query_norm));
+    for axis in axes {
+        d = simd.mul_add_e_f32s(simd.splat_f32s(scaled[axis]), row::<S>(run, lanes, 4 + axis)[v], d);
     }
     d
+}
+
+/// `sqrt(max(x - slack, 0))`.
+#[inline(always)]
+fn root<S: Simd>(simd: S, x: S::f32s, slack: S::f32s) -> S::f32s {
+    simd.sqrt_f32s(simd.max_f32s(simd.sub_f32s(x, slack), simd.splat_f32s(0.0)))
 }
 
 /// The lanes a mask sets, as bits (lane 0 lowest): `pulp`'s masks are bits on
@@ -441,7 +452,7 @@ struct Block<'q> {
     scaled: [[f32; 18]; QUERY_BLOCK],
     /// Squared norms per query: whole, fingertip part, object part; unused
     /// slots have infinite norms and never pass.
-    norms: [[f32; 3]; QUERY_BLOCK],
+    norms: [[f32; 4]; QUERY_BLOCK],
     screens: Vec<Screen>,
     /// `Screen::limits` of each query's bound so far.
     limits: Vec<[f32; 4]>,
@@ -452,7 +463,7 @@ struct Block<'q> {
 impl<'q> Block<'q> {
     fn new(queries: &'q [Transition], index: &GroupIndex, n: usize, delta: f64) -> Self {
         let mut scaled = [[0.0f32; 18]; QUERY_BLOCK];
-        let mut norms = [[f32::INFINITY; 3]; QUERY_BLOCK];
+        let mut norms = [[f32::INFINITY; 4]; QUERY_BLOCK];
         let mut screens = Vec::with_capacity(queries.len());
         for (i, q) in queries.iter().enumerate() {
             let (part_norms, values, radius) = centred(&features(q), &index.centre);
@@ -494,17 +505,21 @@ impl Block<'_> {
         n: usize,
         delta: f64,
     ) {
-        let [euclidean, roots, slack_f, slack_o] = self.limits[i].map(|l| simd.splat_f32s(l));
-        let zero = simd.splat_f32s(0.0);
-        // The parts' root sum: the fingertip part computed, the object part the
+        let [euclidean, roots, slack, slack_rest] = self.limits[i].map(|l| simd.splat_f32s(l));
+        // The terms' root sum: the first three terms computed, the last the
         // rest of `d`.
-        let f = fingertip_distance(simd, run, index.lanes, v, self.norms[i][1], &self.scaled[i]);
-        let o = simd.sub_f32s(d, f);
-        let root_f = simd.sqrt_f32s(simd.max_f32s(simd.sub_f32s(f, slack_f), zero));
-        let root_o = simd.sqrt_f32s(simd.max_f32s(simd.sub_f32s(o, slack_o), zero));
+        let (lanes, norms, scaled) = (index.lanes, &self.norms[i], &self.scaled[i]);
+        let p = term_distance(simd, run, lanes, v, 1, norms[1], scaled, TERMS[0].clone());
+        let dp = term_distance(simd, run, lanes, v, 2, norms[2], scaled, TERMS[1].clone());
+        let o = term_distance(simd, run, lanes, v, 3, norms[3], scaled, TERMS[2].clone());
+        let rest = simd.sub_f32s(simd.sub_f32s(simd.sub_f32s(d, p), dp), o);
+        let sum = simd.add_f32s(
+            simd.add_f32s(root(simd, p, slack), root(simd, dp, slack)),
+            simd.add_f32s(root(simd, o, slack), root(simd, rest, slack_rest)),
+        );
         let pass = simd.and_m32s(
             simd.less_than_or_equal_f32s(d, euclidean),
-            simd.less_than_or_equal_f32s(simd.add_f32s(root_f, root_o), roots),
+            simd.less_than_or_equal_f32s(sum, roots),
         );
         let mut bits = lane_bits::<S>(pass);
         while bits != 0 {
