@@ -19,29 +19,29 @@
 //! pose is known everywhere take part. A pair joins the latents of
 //! `(episode, frame i, fingertip k)` on each side.
 //!
-//! Search: an exact scan of each group's robot transitions by Euclidean
-//! distance over all 18 features `f = (p, o, lambda dp, lambda do)`, whose
-//! candidates are re-ranked by `S`. Because `S >= |f^h - f^r|` (a sum of the
-//! norms of four blocks is at least the norm of their concatenation), a robot
-//! transition with `S <= b` lies within Euclidean distance `b` of the query. So
-//! each query keeps its `N` best transitions by `S` so far and the bound `b`
-//! they give (`delta` until it has `N`), and computes `S` only for transitions
-//! within distance `b`: none farther can beat them, so it never misses a true
-//! neighbour. The scan visits every eighth run of transitions first, so that
-//! the bound is tight early.
+//! Search: an exact scan of each group's robot transitions. `S` is a sum of
+//! four Euclidean norms, so `S >= |f^h - f^r|` over all 18 features `f = (p,
+//! lambda dp, o, lambda do)` (a sum of the norms of four blocks is at least the
+//! norm of their concatenation): a robot transition with `S <= b` lies within
+//! Euclidean distance `b` of the query. Each query keeps its `N` best
+//! transitions by `S` so far and the bound `b` they give (`delta` until it has
+//! `N`); a transition is a candidate only if it passes two screens against `b`,
+//! the Euclidean distance and the sum of the four terms' distances, and only
+//! candidates have `S` computed (in `f64`, from the features as given). Neither
+//! screen can reject a transition with `S <= b`, so the search never misses a
+//! true neighbour, ties included. The scan visits every eighth run of
+//! transitions first, so that the bound is tight early.
 //!
-//! The distances are screened in `f32`, as `|q|^2 + |r|^2 - 2 q.r` over
-//! features centred on the group's mean, eight queries against a run of robot
-//! transitions at a time in SIMD registers (`pulp`, dispatched at run time).
-//! The screen is widened by a bound on its rounding error (see
-//! `Screen::threshold`), so it can only let more candidates through, never
-//! fewer; `S` itself is computed in `f64` from the features as given.
+//! The screens run in `f32` on features centred on the group's mean, eight
+//! queries against a run of robot transitions (two SIMD vectors) at a time
+//! in registers (`pulp`, dispatched at run time: AVX-512 where present), and are widened by
+//! a bound on their rounding error (`Screen`).
 //!
 //! Why not a k-d tree: at 100 fps most frame-to-frame motions are below the pose
-//! noise, so the motion directions are noise and a group's features spread over
-//! about ten dimensions. A k-d tree over 25,000 such points visits most of its
-//! leaves for every query; the scan does the same arithmetic without the
-//! branching (see README "Pair search").
+//! noise, so their directions are noise, and a group's features spread over
+//! about ten dimensions. A k-d tree of 25,000 such transitions visits most of
+//! its leaves for every query (README "Pair search": kiddo took 66.6 s on the
+//! benchmark this scan does in about 10 s).
 
 use std::collections::BTreeMap;
 use std::num::NonZero;
@@ -215,8 +215,8 @@ pub struct Pairs {
     pub counts: PairCounts,
 }
 
-/// The 18 features a transition is searched by, fingertip terms first:
-/// `(p, lambda dp)` (6) then `(o, lambda do)` (12).
+/// The 18 features a transition is searched by, in the order of the terms of
+/// `S`: `(p, lambda dp, o, lambda do)`.
 fn features(t: &Transition) -> [f64; 18] {
     let mut f = [0.0; 18];
     f[..3].copy_from_slice(&t.pose[..3]);
@@ -287,18 +287,21 @@ impl<'a> GroupIndex<'a> {
     /// The index of `robot` (non-empty).
     fn new(robot: &'a [Transition]) -> Self {
         let features: Vec<[f64; 18]> = robot.iter().map(features).collect();
+        // Transitions with a non-finite feature have a non-finite `S` and are
+        // never paired; they keep infinite norms here and never pass a screen.
+        let finite: Vec<&[f64; 18]> = features.iter().filter(|f| f.iter().all(|v| v.is_finite())).collect();
         let mut centre = [0.0; 18];
-        for f in &features {
-            centre.iter_mut().zip(f).for_each(|(c, v)| *c += v);
+        for f in &finite {
+            centre.iter_mut().zip(*f).for_each(|(c, v)| *c += v);
         }
-        centre.iter_mut().for_each(|c| *c /= features.len().max(1) as f64);
+        centre.iter_mut().for_each(|c| *c /= finite.len().max(1) as f64);
         let lanes = pulp::Arch::new().dispatch(RunWidth);
         let mut runs = vec![0.0; robot.len().div_ceil(lanes) * ROWS * lanes];
         for run in runs.chunks_exact_mut(ROWS * lanes) {
             run[..4 * lanes].fill(f32::INFINITY);
         }
         let mut robot_radius: f64 = 0.0;
-        for (j, f) in features.iter().enumerate() {
+        for (j, f) in features.iter().enumerate().filter(|(_, f)| f.iter().all(|v| v.is_finite())) {
             let run = &mut runs[j / lanes * ROWS * lanes..][..ROWS * lanes];
             let (norms, values, radius) = centred(f, &centre);
             for (row, v) in norms.into_iter().chain(values).enumerate() {
@@ -316,27 +319,31 @@ impl<'a> GroupIndex<'a> {
     }
 }
 
-/// The `f32` screens of one query: which part distances, as the scan computes
-/// them, may belong to a robot transition with `S <= b`.
+/// The `f32` screens of one query: which distances, as the scan computes them,
+/// may belong to a robot transition with `S <= b`.
 ///
-/// The scan computes each part's squared distance `D~` from the `f32`
-/// features as `|q|^2 + |r|^2 - 2 q.r`. With `M` the sum of the two centred
-/// feature norms and `u` the unit roundoff of `f32`: rounding the features to
-/// `f32` moves each part's distance by at most `u M`; the norms and the dot
-/// product (at most 12 terms, fused or not) put `D~` within `64 u M^2` of the
-/// rounded features' squared distance (Higham's `gamma_n`, with room to spare).
-/// A transition with `S <= b` has part distances `a + c <= b`, so
+/// The scan computes squared distances `D~` (all 18 axes, or one term's) from
+/// the `f32` features as `|q|^2 + |r|^2 - 2 q.r`. With `M` the sum of the two
+/// centred feature norms and `u` the unit roundoff of `f32`:
 ///
-/// - `D~_f + D~_o <= (b + 2 u M)^2 + 2 * 64 u M^2` (the Euclidean screen, widened
-///   a further `4 u` for the sum's rounding), and
-/// - `sqrt(D~_f - 64 u M^2) + sqrt(D~_o - 64 u M^2) <= b + 2 u M` (each root
-///   taken as 0 below 0; widened `8 u` for the roots' and sum's rounding).
+/// - rounding the features to `f32` moves the distance, and the sum of the four
+///   terms' distances, by at most `2 u M` (Cauchy-Schwarz over the terms);
+/// - the norms and the dot product (at most 18 products, fused or not) put each
+///   `D~` within `eps = 64 u M^2` of the rounded features' squared distance
+///   (Higham's `gamma_n` gives `40 u M^2`; the rest is room, for the `f64`
+///   centring too).
 ///
-/// Both only let more transitions through, never fewer.
+/// So with `T = b + 2 u M` a transition with `S <= b` has `D~ <= T^2 + eps`
+/// (the Euclidean screen), and its terms' roots `sqrt(max(D~_k - slack_k, 0))`
+/// sum to at most `T` (the root-sum screen; three terms computed, `slack =
+/// eps`, the last found as `D~` minus the three, `slack = 5 eps + 4 u E` with
+/// `E` the Euclidean limit, for its three roundings). Each limit is widened by
+/// a few `u` for the rounding of the test itself and rounded up to `f32`, so
+/// the screens only let more transitions through, never fewer.
 struct Screen {
     /// `2 u M`.
     feature_slack: f64,
-    /// `64 u M^2`.
+    /// `eps = 64 u M^2`.
     product_slack: f64,
 }
 
@@ -355,7 +362,7 @@ impl Screen {
         let t = b + self.feature_slack;
         let euclidean = (t * t + self.product_slack) * (1.0 + 4.0 * U);
         let roots = t * (1.0 + 8.0 * U);
-        let rest = 4.0 * self.product_slack + 4.0 * U * euclidean;
+        let rest = 5.0 * self.product_slack + 4.0 * U * euclidean;
         let up = |x: f64| (x as f32).next_up();
         [up(euclidean), up(roots), up(self.product_slack), up(rest)]
     }
@@ -363,7 +370,11 @@ impl Screen {
 
 /// `|q_i|^2 + |r|^2 - 2 q_i . r` of each query `i` of a block (`scaled` its
 /// `-2 q`, `norms` its squared norms) against the run's two vectors of lanes.
+///
+/// The loops index the accumulators explicitly: written with iterators, the
+/// compiler kept them on the stack and this pass ran about 2.5 times slower.
 #[inline(always)]
+#[allow(clippy::needless_range_loop)]
 fn distances<S: Simd>(
     simd: S,
     run: &[f32],
@@ -517,10 +528,7 @@ impl Block<'_> {
             simd.add_f32s(root(simd, p, slack), root(simd, dp, slack)),
             simd.add_f32s(root(simd, o, slack), root(simd, rest, slack_rest)),
         );
-        let pass = simd.and_m32s(
-            simd.less_than_or_equal_f32s(d, euclidean),
-            simd.less_than_or_equal_f32s(sum, roots),
-        );
+        let pass = simd.and_m32s(simd.less_than_or_equal_f32s(d, euclidean), simd.less_than_or_equal_f32s(sum, roots));
         let mut bits = lane_bits::<S>(pass);
         while bits != 0 {
             let j = r * index.lanes + v * S::F32_LANES + bits.trailing_zeros() as usize;
@@ -687,15 +695,22 @@ mod tests {
     fn search_matches_brute_force() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         // Spread 0: every transition at one pose (a fingertip held still), so only
-        // the motion terms rank them.
-        for spread in [0.0, 0.3, 1.0, 3.0] {
-            let mut robot: Vec<Transition> = (0..400).map(|i| random(&mut rng, i, spread)).collect();
+        // the motion terms rank them. Offset: poses far from the origin, where
+        // f32 keeps fewer digits of their differences.
+        for (spread, offset) in [(0.0, 0.0), (0.3, 0.0), (1.0, 0.0), (3.0, 0.0), (0.3, 1e3)] {
+            let mut robot: Vec<Transition> = (0..4000).map(|i| random(&mut rng, i, spread)).collect();
             // Exact duplicates, held still with no motion: ties at every rank.
             let still = Transition { motion: [0.0; 9], ..robot[0] };
-            robot.extend((0..8).map(|i| Transition { at: WindowIndex { frame: 400 + i, ..still.at }, ..still }));
+            robot.extend((0..8).map(|i| Transition { at: WindowIndex { frame: 4000 + i, ..still.at }, ..still }));
+            // A transition with a non-finite feature is never paired.
+            robot.push(Transition { pose: [f64::NAN; 9], ..robot[1] });
             let mut human: Vec<Transition> = (0..100).map(|i| random(&mut rng, i, spread)).collect();
             human.push(Transition { contact: true, ..still });
             human.push(Transition { contact: false, ..still });
+            human.push(Transition { motion: [f64::INFINITY; 9], ..human[0] });
+            for t in robot.iter_mut().chain(&mut human) {
+                t.pose.iter_mut().for_each(|v| *v += offset);
+            }
             let key = ("t".to_string(), "o".to_string(), 0, 0, 0);
             let cfg = PairConfig::default();
             let got = pseudo_pairs(
@@ -721,8 +736,9 @@ mod tests {
                     }
                 }
             }
-            assert_eq!(got.counts.within_delta, within, "spread {spread}");
-            assert_eq!(got.pairs, want, "spread {spread}");
+            assert!(within > 0, "spread {spread}: too few pairs to test the search");
+            assert_eq!(got.counts.within_delta, within, "spread {spread}, offset {offset}");
+            assert_eq!(got.pairs, want, "spread {spread}, offset {offset}");
         }
     }
 
