@@ -258,7 +258,8 @@ fn centred(f: &[f64; 18], centre: &[f64; 18]) -> ([f32; 4], [f32; 18], f64) {
 
 /// The robot transitions of one group laid out for the scan: runs of `lanes`
 /// transitions (two SIMD vectors), each run holding `ROWS` rows of `lanes`
-/// values in `f32`: their parts' squared norms, then their centred features.
+/// values in `f32`: their squared norms (whole, then of the first three terms
+/// of `S`), then their centred features.
 struct GroupIndex<'a> {
     robot: &'a [Transition],
     /// The robot features' mean, subtracted from both sides.
@@ -284,8 +285,14 @@ impl WithSimd for RunWidth {
 }
 
 impl<'a> GroupIndex<'a> {
-    /// The index of `robot` (non-empty).
+    /// The index of `robot` (non-empty), laid out for the instruction set
+    /// `pulp` dispatches to.
     fn new(robot: &'a [Transition]) -> Self {
+        Self::with_lanes(robot, pulp::Arch::new().dispatch(RunWidth))
+    }
+
+    /// The index of `robot` in runs of `lanes` transitions.
+    fn with_lanes(robot: &'a [Transition], lanes: usize) -> Self {
         let features: Vec<[f64; 18]> = robot.iter().map(features).collect();
         // Transitions with a non-finite feature have a non-finite `S` and are
         // never paired; they keep infinite norms here and never pass a screen.
@@ -295,7 +302,6 @@ impl<'a> GroupIndex<'a> {
             centre.iter_mut().zip(*f).for_each(|(c, v)| *c += v);
         }
         centre.iter_mut().for_each(|c| *c /= finite.len().max(1) as f64);
-        let lanes = pulp::Arch::new().dispatch(RunWidth);
         let mut runs = vec![0.0; robot.len().div_ceil(lanes) * ROWS * lanes];
         for run in runs.chunks_exact_mut(ROWS * lanes) {
             run[..4 * lanes].fill(f32::INFINITY);
@@ -461,8 +467,8 @@ struct Block<'q> {
     queries: &'q [Transition],
     /// `-2 q` per query (exact in `f32` once `q` is).
     scaled: [[f32; 18]; QUERY_BLOCK],
-    /// Squared norms per query: whole, fingertip part, object part; unused
-    /// slots have infinite norms and never pass.
+    /// Squared norms per query, as in a run's first rows; unused slots have
+    /// infinite norms and never pass.
     norms: [[f32; 4]; QUERY_BLOCK],
     screens: Vec<Screen>,
     /// `Screen::limits` of each query's bound so far.
@@ -498,9 +504,7 @@ impl<'q> Block<'q> {
             }
         }
     }
-}
 
-impl Block<'_> {
     /// Query `i`'s candidates among vector `v` of run `r` (`run`), whose
     /// computed squared distances are `d`: the lanes that pass both screens,
     /// offered with their exact `S`.
@@ -550,8 +554,8 @@ impl WithSimd for Scan<'_, '_> {
         debug_assert_eq!(lanes, 2 * S::F32_LANES, "the runs are laid out for this instruction set");
         let n_runs = index.runs.len() / (ROWS * lanes);
         let mut blocks: Vec<Block> = queries.chunks(QUERY_BLOCK).map(|q| Block::new(q, index, n, delta)).collect();
-        // One stride class of runs at a time, for all blocks: a class is small
-        // enough to stay in cache while every block scans it.
+        // One stride class of runs (an eighth of the group's) at a time, for
+        // every block of the task, so that it stays in cache across the blocks.
         for class in 0..STRIDE.min(n_runs) {
             for block in &mut blocks {
                 for r in (class..n_runs).step_by(STRIDE) {
@@ -563,7 +567,7 @@ impl WithSimd for Scan<'_, '_> {
                             simd.less_than_or_equal_f32s(d[0], euclidean),
                             simd.less_than_or_equal_f32s(d[1], euclidean),
                         );
-                        if simd.first_true_m32s(near) < S::F32_LANES {
+                        if lane_bits::<S>(near) != 0 {
                             for (v, &d) in d.iter().enumerate() {
                                 block.refine(simd, index, run, (i, r, v), d, n, delta);
                             }
@@ -740,6 +744,19 @@ mod tests {
             assert_eq!(got.counts.within_delta, within, "spread {spread}, offset {offset}");
             assert_eq!(got.pairs, want, "spread {spread}, offset {offset}");
         }
+    }
+
+    #[test]
+    fn scalar_fallback_finds_what_the_dispatched_scan_finds() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let robot: Vec<Transition> = (0..1000).map(|i| random(&mut rng, i, 0.3)).collect();
+        let human: Vec<Transition> = (0..50).map(|i| random(&mut rng, i, 0.3)).collect();
+        let (n, delta) = (3, 2.0);
+        let dispatched = GroupIndex::new(&robot).nearest(&human, n, delta);
+        let index = GroupIndex::with_lanes(&robot, 2);
+        let scalar = pulp::Scalar::new().vectorize(Scan { index: &index, queries: &human, n, delta });
+        assert!(dispatched.iter().map(Vec::len).sum::<usize>() > 0);
+        assert_eq!(dispatched, scalar);
     }
 
     #[test]
