@@ -33,9 +33,9 @@
 //! transitions first, so that the bound is tight early.
 //!
 //! The screens run in `f32` on features centred on the group's mean, eight
-//! queries against a run of robot transitions (two SIMD vectors) at a time
-//! in registers (`pulp`, dispatched at run time: AVX-512 where present), and are widened by
-//! a bound on their rounding error (`Screen`).
+//! queries against a run of robot transitions (two SIMD vectors) at a time in
+//! registers (`pulp`, dispatched at run time: AVX-512 where present), and are
+//! widened by a bound on their rounding error (`Screen`).
 //!
 //! Why not a k-d tree: at 100 fps most frame-to-frame motions are below the pose
 //! noise, so their directions are noise, and a group's features spread over
