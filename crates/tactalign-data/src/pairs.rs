@@ -226,12 +226,14 @@ fn features(t: &Transition) -> [f64; 18] {
     f
 }
 
-/// The feature axes of the four terms of `S`: `p`, `lambda dp`, `o`, `lambda do`.
-const TERMS: [std::ops::Range<usize>; 4] = [0..3, 3..6, 6..12, 12..18];
+/// The axes of the squared norms a run keeps in its first rows: all 18, then
+/// the first three terms of `S` (`p`, `lambda dp`, `o`; the fourth, `lambda
+/// do`, is the rest).
+const NORMED: [std::ops::Range<usize>; 4] = [0..18, 0..3, 3..6, 6..12];
 
-/// Rows of a run: the squared norms (whole, then of the first three terms),
-/// then the 18 features.
-const ROWS: usize = 4 + 18;
+/// Rows of a run: the squared norms over `NORMED`, then the 18 features.
+const NORM_ROWS: usize = NORMED.len();
+const ROWS: usize = NORM_ROWS + 18;
 
 /// Queries per parallel task (a multiple of `QUERY_BLOCK`).
 const QUERIES_PER_TASK: usize = 64;
@@ -246,20 +248,19 @@ const STRIDE: usize = 8;
 /// Unit roundoff of `f32`.
 const U: f64 = f32::EPSILON as f64 / 2.0;
 
-/// `f` centred on `centre`: the squared norms in `f32` (whole, then of the first
-/// three terms), the features in `f32`, and the norm in `f64`.
-fn centred(f: &[f64; 18], centre: &[f64; 18]) -> ([f32; 4], [f32; 18], f64) {
+/// `f` centred on `centre`: the squared norms over `NORMED` in `f32`, the
+/// features in `f32`, and the norm in `f64`.
+fn centred(f: &[f64; 18], centre: &[f64; 18]) -> ([f32; NORM_ROWS], [f32; 18], f64) {
     let c: [f32; 18] = std::array::from_fn(|a| (f[a] - centre[a]) as f32);
-    let square = |x: &[f32]| x.iter().map(|v| v * v).sum::<f32>();
-    let norms = [square(&c), square(&c[TERMS[0].clone()]), square(&c[TERMS[1].clone()]), square(&c[TERMS[2].clone()])];
+    let norms = NORMED.map(|axes| c[axes].iter().map(|v| v * v).sum());
     let radius = f.iter().zip(centre).map(|(v, m)| (v - m) * (v - m)).sum::<f64>().sqrt();
     (norms, c, radius)
 }
 
 /// The robot transitions of one group laid out for the scan: runs of `lanes`
 /// transitions (two SIMD vectors), each run holding `ROWS` rows of `lanes`
-/// values in `f32`: their squared norms (whole, then of the first three terms
-/// of `S`), then their centred features.
+/// values in `f32`: their squared norms over `NORMED`, then their centred
+/// features.
 struct GroupIndex<'a> {
     robot: &'a [Transition],
     /// The robot features' mean, subtracted from both sides.
@@ -296,18 +297,18 @@ impl<'a> GroupIndex<'a> {
         let features: Vec<[f64; 18]> = robot.iter().map(features).collect();
         // Transitions with a non-finite feature have a non-finite `S` and are
         // never paired; they keep infinite norms here and never pass a screen.
-        let finite: Vec<&[f64; 18]> = features.iter().filter(|f| f.iter().all(|v| v.is_finite())).collect();
+        let finite = |f: &&[f64; 18]| f.iter().all(|v| v.is_finite());
         let mut centre = [0.0; 18];
-        for f in &finite {
-            centre.iter_mut().zip(*f).for_each(|(c, v)| *c += v);
+        for f in features.iter().filter(finite) {
+            centre.iter_mut().zip(f).for_each(|(c, v)| *c += v);
         }
-        centre.iter_mut().for_each(|c| *c /= finite.len().max(1) as f64);
+        centre.iter_mut().for_each(|c| *c /= features.iter().filter(finite).count().max(1) as f64);
         let mut runs = vec![0.0; robot.len().div_ceil(lanes) * ROWS * lanes];
         for run in runs.chunks_exact_mut(ROWS * lanes) {
-            run[..4 * lanes].fill(f32::INFINITY);
+            run[..NORM_ROWS * lanes].fill(f32::INFINITY);
         }
         let mut robot_radius: f64 = 0.0;
-        for (j, f) in features.iter().enumerate().filter(|(_, f)| f.iter().all(|v| v.is_finite())) {
+        for (j, f) in features.iter().enumerate().filter(|(_, f)| finite(f)) {
             let run = &mut runs[j / lanes * ROWS * lanes..][..ROWS * lanes];
             let (norms, values, radius) = centred(f, &centre);
             for (row, v) in norms.into_iter().chain(values).enumerate() {
@@ -378,7 +379,7 @@ impl Screen {
 /// `-2 q`, `norms` its squared norms) against the run's two vectors of lanes.
 ///
 /// The loops index the accumulators explicitly: written with iterators, the
-/// compiler kept them on the stack and this pass ran about 2.5 times slower.
+/// compiler kept them on the stack and this pass ran much slower.
 #[inline(always)]
 #[allow(clippy::needless_range_loop)]
 fn distances<S: Simd>(
@@ -386,7 +387,7 @@ fn distances<S: Simd>(
     run: &[f32],
     lanes: usize,
     scaled: &[[f32; 18]; QUERY_BLOCK],
-    norms: &[[f32; 4]; QUERY_BLOCK],
+    norms: &[[f32; NORM_ROWS]; QUERY_BLOCK],
 ) -> [[S::f32s; 2]; QUERY_BLOCK] {
     let robot_norms = row::<S>(run, lanes, 0);
     let (r0, r1) = (robot_norms[0], robot_norms[1]);
@@ -397,7 +398,7 @@ fn distances<S: Simd>(
         acc[i][1] = simd.add_f32s(r1, norm);
     }
     for axis in 0..18 {
-        let values = row::<S>(run, lanes, 4 + axis);
+        let values = row::<S>(run, lanes, NORM_ROWS + axis);
         let (v0, v1) = (values[0], values[1]);
         for i in 0..QUERY_BLOCK {
             let q = simd.splat_f32s(scaled[i][axis]);
@@ -414,24 +415,22 @@ fn row<S: Simd>(run: &[f32], lanes: usize, k: usize) -> &[S::f32s] {
     S::as_simd_f32s(&run[k * lanes..][..lanes]).0
 }
 
-/// One term's `D~_k` for vector `v` of a run: its squared distance from a
-/// query with that term's squared norm `query_norm` and features times -2
-/// `scaled`, the run's norms of the term in row `norm_row`.
+/// `D~` over the axes `NORMED[k]` for vector `v` of a run: the squared distance
+/// from a query with squared norm `query_norm` there and features times -2
+/// `scaled`.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn term_distance<S: Simd>(
     simd: S,
     run: &[f32],
     lanes: usize,
     v: usize,
-    norm_row: usize,
+    k: usize,
     query_norm: f32,
     scaled: &[f32; 18],
-    axes: std::ops::Range<usize>,
 ) -> S::f32s {
-    let mut d = simd.add_f32s(row::<S>(run, lanes, norm_row)[v], simd.splat_f32s(query_norm));
-    for axis in axes {
-        d = simd.mul_add_e_f32s(simd.splat_f32s(scaled[axis]), row::<S>(run, lanes, 4 + axis)[v], d);
+    let mut d = simd.add_f32s(row::<S>(run, lanes, k)[v], simd.splat_f32s(query_norm));
+    for axis in NORMED[k].clone() {
+        d = simd.mul_add_e_f32s(simd.splat_f32s(scaled[axis]), row::<S>(run, lanes, NORM_ROWS + axis)[v], d);
     }
     d
 }
@@ -469,7 +468,7 @@ struct Block<'q> {
     scaled: [[f32; 18]; QUERY_BLOCK],
     /// Squared norms per query, as in a run's first rows; unused slots have
     /// infinite norms and never pass.
-    norms: [[f32; 4]; QUERY_BLOCK],
+    norms: [[f32; NORM_ROWS]; QUERY_BLOCK],
     screens: Vec<Screen>,
     /// `Screen::limits` of each query's bound so far.
     limits: Vec<[f32; 4]>,
@@ -480,7 +479,7 @@ struct Block<'q> {
 impl<'q> Block<'q> {
     fn new(queries: &'q [Transition], index: &GroupIndex, n: usize, delta: f64) -> Self {
         let mut scaled = [[0.0f32; 18]; QUERY_BLOCK];
-        let mut norms = [[f32::INFINITY; 4]; QUERY_BLOCK];
+        let mut norms = [[f32::INFINITY; NORM_ROWS]; QUERY_BLOCK];
         let mut screens = Vec::with_capacity(queries.len());
         for (i, q) in queries.iter().enumerate() {
             let (part_norms, values, radius) = centred(&features(q), &index.centre);
@@ -524,9 +523,9 @@ impl<'q> Block<'q> {
         // The terms' root sum: the first three terms computed, the last the
         // rest of `d`.
         let (lanes, norms, scaled) = (index.lanes, &self.norms[i], &self.scaled[i]);
-        let p = term_distance(simd, run, lanes, v, 1, norms[1], scaled, TERMS[0].clone());
-        let dp = term_distance(simd, run, lanes, v, 2, norms[2], scaled, TERMS[1].clone());
-        let o = term_distance(simd, run, lanes, v, 3, norms[3], scaled, TERMS[2].clone());
+        let p = term_distance(simd, run, lanes, v, 1, norms[1], scaled);
+        let dp = term_distance(simd, run, lanes, v, 2, norms[2], scaled);
+        let o = term_distance(simd, run, lanes, v, 3, norms[3], scaled);
         let rest = simd.sub_f32s(simd.sub_f32s(simd.sub_f32s(d, p), dp), o);
         let sum = simd.add_f32s(
             simd.add_f32s(root(simd, p, slack), root(simd, dp, slack)),
