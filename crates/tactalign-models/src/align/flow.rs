@@ -25,6 +25,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use indicatif::ProgressBar;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use tactalign_data::Preset;
 use tactalign_data::pairs::Pairs;
@@ -420,16 +421,21 @@ impl Flow {
     }
 
     /// [`euler`] through the velocity network from standardised latents `x0`
-    /// `(N, d)` row-major, 4,096 rows at a time, counting them on `bar`.
+    /// `(N, d)` row-major, counting them on `bar`: chunks of 4,096 rows, on
+    /// every core. Each chunk is integrated on its own, so the result does not
+    /// depend on the number of cores.
     fn integrate(&self, x0: &[f32], steps: usize, bar: &ProgressBar) -> Vec<f32> {
         let d = self.spec.latent_dim.max(1);
-        let mut out = Vec::with_capacity(x0.len());
-        for chunk in x0.chunks(4096 * d) {
-            let x = Tensor::<2>::from_data(TensorData::new(chunk.to_vec(), [chunk.len() / d, d]), &self.device);
-            out.extend(euler(x, steps, |x, t| self.field.forward(x, t)).into_data().iter::<f32>());
-            bar.inc((chunk.len() / d) as u64);
-        }
-        out
+        let chunks: Vec<Vec<f32>> = x0
+            .par_chunks(4096 * d)
+            .map(|chunk| {
+                let x = Tensor::<2>::from_data(TensorData::new(chunk.to_vec(), [chunk.len() / d, d]), &self.device);
+                let out = euler(x, steps, |x, t| self.field.forward(x, t)).into_data().iter::<f32>().collect();
+                bar.inc((chunk.len() / d) as u64);
+                out
+            })
+            .collect();
+        chunks.concat()
     }
 
     /// Refuses latents of another dimension than the flow's, naming `path`.
@@ -528,6 +534,26 @@ mod tests {
         };
         let (before, after) = (error(&teacher), error(&reflow));
         assert!(after < 0.5 * before, "1-step error: teacher {before}, reflow {after}");
+    }
+
+    #[test]
+    fn aligning_many_latents_at_once_equals_aligning_them_in_parts() {
+        // 5,000 rows: two chunks, integrated side by side where there are cores.
+        use rand::SeedableRng;
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let d = 4;
+        let spec = FlowSpec {
+            latent_dim: d,
+            inputs: Default::default(),
+            n_pairs: 0,
+            reflow_of: None,
+            flow: FlowConfig::preset(Preset::Tiny),
+        };
+        let flow = Flow::init(spec, Standardizer { mean: vec![0.5; d], std: vec![2.0; d] }, &Device::flex());
+        let x: Vec<f32> = (0..5000 * d).map(|_| rng.random_range(-3.0f32..3.0)).collect();
+        let (first, rest) = x.split_at(4096 * d);
+        let parts = [flow.align_values(first, 3), flow.align_values(rest, 3)].concat();
+        assert_eq!(flow.align_values(&x, 3), parts);
     }
 
     #[test]
