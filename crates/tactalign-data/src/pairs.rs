@@ -235,11 +235,22 @@ const NORMED: [std::ops::Range<usize>; 4] = [0..18, 0..3, 3..6, 6..12];
 const NORM_ROWS: usize = NORMED.len();
 const ROWS: usize = NORM_ROWS + 18;
 
-/// Queries per parallel task (a multiple of `QUERY_BLOCK`).
+/// Queries per parallel task (a multiple of AVX-512's block; with a smaller
+/// block the last one of a task is partly empty).
 const QUERIES_PER_TASK: usize = 64;
 
-/// Queries screened together against each run of robot transitions.
+/// The most queries screened together against each run of robot transitions.
 const QUERY_BLOCK: usize = 8;
+
+/// Queries screened together with instruction set `S`: a block's `2 q`
+/// accumulators, the run's two vectors and a broadcast query value must fit in
+/// the vector registers, 32 with AVX-512 (8 queries) and 16 with AVX2 (6; with
+/// 8, the AVX2 build kept some accumulators on the stack, loaded and stored on
+/// every axis).
+#[inline(always)]
+fn block_len<S: Simd>() -> usize {
+    if S::F32_LANES >= 16 { QUERY_BLOCK } else { 6 }
+}
 
 /// Runs of robot transitions a query's bound is first tightened on: the scan
 /// visits every `STRIDE`-th run, then the next, and so on.
@@ -376,7 +387,8 @@ impl Screen {
 }
 
 /// `|q_i|^2 + |r|^2 - 2 q_i . r` of each query `i` of a block (`scaled` its
-/// `-2 q`, `norms` its squared norms) against the run's two vectors of lanes.
+/// `-2 q`, `norms` its squared norms) against the run's two vectors of lanes;
+/// the first [`block_len`] entries (the rest hold the run's norms only).
 ///
 /// The loops index the accumulators explicitly: written with iterators, the
 /// compiler kept them on the stack and this pass ran much slower.
@@ -392,7 +404,7 @@ fn distances<S: Simd>(
     let robot_norms = row::<S>(run, lanes, 0);
     let (r0, r1) = (robot_norms[0], robot_norms[1]);
     let mut acc = [[r0, r1]; QUERY_BLOCK];
-    for i in 0..QUERY_BLOCK {
+    for i in 0..block_len::<S>() {
         let norm = simd.splat_f32s(norms[i][0]);
         acc[i][0] = simd.add_f32s(r0, norm);
         acc[i][1] = simd.add_f32s(r1, norm);
@@ -400,7 +412,7 @@ fn distances<S: Simd>(
     for axis in 0..18 {
         let values = row::<S>(run, lanes, NORM_ROWS + axis);
         let (v0, v1) = (values[0], values[1]);
-        for i in 0..QUERY_BLOCK {
+        for i in 0..block_len::<S>() {
             let q = simd.splat_f32s(scaled[i][axis]);
             acc[i][0] = simd.mul_add_e_f32s(q, v0, acc[i][0]);
             acc[i][1] = simd.mul_add_e_f32s(q, v1, acc[i][1]);
@@ -461,7 +473,7 @@ struct Scan<'a, 'b> {
     delta: f64,
 }
 
-/// A block of `QUERY_BLOCK` queries as the scan holds them.
+/// A block of up to [`block_len`] queries as the scan holds them.
 struct Block<'q> {
     queries: &'q [Transition],
     /// `-2 q` per query (exact in `f32` once `q` is).
@@ -552,7 +564,8 @@ impl WithSimd for Scan<'_, '_> {
         let lanes = index.lanes;
         debug_assert_eq!(lanes, 2 * S::F32_LANES, "the runs are laid out for this instruction set");
         let n_runs = index.runs.len() / (ROWS * lanes);
-        let mut blocks: Vec<Block> = queries.chunks(QUERY_BLOCK).map(|q| Block::new(q, index, n, delta)).collect();
+        let q = block_len::<S>();
+        let mut blocks: Vec<Block> = queries.chunks(q).map(|block| Block::new(block, index, n, delta)).collect();
         // One stride class of runs (an eighth of the group's) at a time, for
         // every block of the task, so that it stays in cache across the blocks.
         for class in 0..STRIDE.min(n_runs) {
@@ -560,7 +573,7 @@ impl WithSimd for Scan<'_, '_> {
                 for r in (class..n_runs).step_by(STRIDE) {
                     let run = &index.runs[r * ROWS * lanes..][..ROWS * lanes];
                     let acc = distances(simd, run, lanes, &block.scaled, &block.norms);
-                    for (i, d) in acc.iter().enumerate().take(block.queries.len()) {
+                    for (i, d) in acc.iter().take(q).enumerate().take(block.queries.len()) {
                         let euclidean = simd.splat_f32s(block.limits[i][0]);
                         let near = simd.or_m32s(
                             simd.less_than_or_equal_f32s(d[0], euclidean),
