@@ -1,0 +1,101 @@
+"""Where aligned glove latents sit among the robot's, by contact state.
+
+Why the 2-D (UMAP) EMD reduction lags the latent-space one: UMAP links each point
+to its 15 nearest neighbours, so a set that overlaps the robot latents in bulk but
+not point by point is drawn as an island of its own. This script measures both
+scales in the latent space standardised by the robot latents (as `eval-alignment`
+does), separately for windows without and with ground-truth contact force:
+
+- bulk: the distance between the centroids of g(H) and R, against R's rms radius;
+- point by point: the median distance from a robot latent to its nearest other
+  robot latent, and from an aligned glove latent to its nearest robot latent
+  (queries up to 5,000 per set, against a disjoint reference of up to 30,000
+  robot latents).
+
+    tactalign align --flow RUN/flow --latents RUN/latents/alignment_human.safetensors \\
+        --out RUN/latents/alignment_aligned.safetensors
+    python scripts/aligned_neighbours.py RUN       # needs numpy, pyarrow, safetensors
+"""
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+from safetensors.numpy import load_file
+
+
+def load(path: Path) -> dict:
+    try:
+        return load_file(path)
+    except FileNotFoundError:
+        raise SystemExit(f"{path}: not found (see this script's docstring for the align step)") from None
+
+
+def force_norms(dataset: Path, latents: dict) -> np.ndarray:
+    """|F| (newtons) of each latent's window: its fingertip at its frame; NaN where unknown."""
+    files = sorted((dataset / "data").rglob("*.parquet"))
+    if not files:
+        raise SystemExit(f"{dataset}/data: no parquet files")
+    tables = [pq.read_table(f, columns=["episode_index", "frame_index", "observation.force"]) for f in files]
+    episode = np.concatenate([t["episode_index"].to_numpy() for t in tables])
+    frame = np.concatenate([t["frame_index"].to_numpy() for t in tables])
+    force = np.concatenate([np.stack(t["observation.force"].to_numpy(zero_copy_only=False)) for t in tables])
+    fingers = force.shape[1] // 3
+    row = {(int(e), int(f)): i for i, (e, f) in enumerate(zip(episode, frame))}
+    try:
+        rows = np.array([row[(int(e), int(f))] for e, f in zip(latents["episode_index"], latents["frame_index"])])
+    except KeyError as missing:
+        raise SystemExit(f"{dataset}: no frame {missing} (episode, frame) that the latents name") from None
+    tip = latents["fingertip"].astype(int)
+    return np.linalg.norm(force[rows].reshape(-1, fingers, 3)[np.arange(len(rows)), tip], axis=1)
+
+
+def nearest(queries: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Euclidean distance from each query to its nearest reference point."""
+    ref_sq = (reference**2).sum(1)
+    out = []
+    for chunk in np.array_split(queries, max(1, len(queries) // 500)):
+        d2 = (chunk**2).sum(1)[:, None] + ref_sq[None, :] - 2 * chunk @ reference.T
+        out.append(np.sqrt(np.maximum(d2.min(1), 0)))
+    return np.concatenate(out)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("run", type=Path, help="a `tactalign pipeline` run directory")
+    parser.add_argument("--aligned", type=Path, help="aligned glove latents (default: RUN/latents/alignment_aligned.safetensors)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+
+    human = load(args.run / "latents" / "alignment_human.safetensors")
+    robot = load(args.run / "latents" / "alignment_robot.safetensors")
+    aligned = load(args.aligned or args.run / "latents" / "alignment_aligned.safetensors")["latents"]
+    if aligned.shape != human["latents"].shape:
+        raise SystemExit(f"aligned latents {aligned.shape} do not match the glove latents {human['latents'].shape}")
+    r = robot["latents"].astype(np.float64)
+    mean, std = r.mean(0), np.maximum(r.std(0), 1e-6)
+    r, g = (r - mean) / std, (aligned.astype(np.float64) - mean) / std
+    f_robot = force_norms(args.run / "alignment_robot", robot)
+    f_human = force_norms(args.run / "alignment_human", human)
+
+    rng = np.random.default_rng(args.seed)
+    print("windows      | robot   glove | centroid offset  R rms radius | nearest robot: from R  from g(H)")
+    for name, state in [("no contact", lambda f: f == 0), ("contact", lambda f: f > 0)]:
+        rs, gs = r[state(f_robot)], g[state(f_human)]
+        if len(rs) < 2 or len(gs) == 0:
+            print(f"{name:12} | {len(rs):7} {len(gs):6} | too few windows")
+            continue
+        order = rng.permutation(len(rs))
+        n_ref = min(30_000, len(rs) // 2)
+        reference, queries = rs[order[:n_ref]], rs[order[n_ref : n_ref + 5_000]]
+        g_queries = gs[rng.permutation(len(gs))[:5_000]]
+        centre = rs.mean(0)
+        offset = np.linalg.norm(gs.mean(0) - centre)
+        radius = np.sqrt(((rs - centre) ** 2).sum(1).mean())
+        from_r, from_g = np.median(nearest(queries, reference)), np.median(nearest(g_queries, reference))
+        print(f"{name:12} | {len(rs):7} {len(gs):6} | {offset:15.3f} {radius:13.3f} | {from_r:21.3f} {from_g:10.3f}")
+
+
+if __name__ == "__main__":
+    main()
