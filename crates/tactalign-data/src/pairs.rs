@@ -33,9 +33,10 @@
 //! transitions first, so that the bound is tight early.
 //!
 //! The screens run in `f32` on features centred on the group's mean, eight
-//! queries against a run of robot transitions (two SIMD vectors) at a time in
-//! registers (`pulp`, dispatched at run time: AVX-512 where present), and are
-//! widened by a bound on their rounding error (`Screen`).
+//! queries (six with AVX2's fewer registers) against a run of robot
+//! transitions (two SIMD vectors) at a time in registers (`pulp`, dispatched
+//! at run time: AVX-512 where present), and are widened by a bound on their
+//! rounding error (`Screen`).
 //!
 //! Why not a k-d tree: at 100 fps most frame-to-frame motions are below the pose
 //! noise, so their directions are noise, and a group's features spread over
@@ -387,8 +388,8 @@ impl Screen {
 }
 
 /// `|q_i|^2 + |r|^2 - 2 q_i . r` of each query `i` of a block (`scaled` its
-/// `-2 q`, `norms` its squared norms) against the run's two vectors of lanes;
-/// the first [`block_len`] entries (the rest hold the run's norms only).
+/// `-2 q`, `norms` its squared norms) against the run's two vectors of lanes,
+/// in the first `block_len` entries (the rest hold the run's norms only).
 ///
 /// The loops index the accumulators explicitly: written with iterators, the
 /// compiler kept them on the stack and this pass ran much slower.
@@ -473,7 +474,7 @@ struct Scan<'a, 'b> {
     delta: f64,
 }
 
-/// A block of up to [`block_len`] queries as the scan holds them.
+/// A block of up to `block_len` queries as the scan holds them.
 struct Block<'q> {
     queries: &'q [Transition],
     /// `-2 q` per query (exact in `f32` once `q` is).
