@@ -114,9 +114,10 @@ enum Command {
         /// Also train the four policy variants per task and roll them out.
         #[arg(long)]
         policies: bool,
-        /// At most this many independent stages run side by side, each as its own
-        /// process printing into `OUT/logs/` (1: one after another, in this
-        /// process). Default: 2 on two or more cores.
+        /// At most this many stages run side by side, each as its own process
+        /// printing into `OUT/logs/` and starting once the stages it reads have
+        /// ended (1: one after another, in this process). Default: 2 on two or
+        /// more cores.
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
         jobs: Option<u64>,
     },
@@ -701,14 +702,22 @@ fn eval_alignment_command(
     let oracle = oracle_flow.map(load_flow).transpose()?;
     let (h, r) = (read_latents(human)?, read_latents(robot)?);
     let pairs = load_pairs(pairs_path).with_context(|| format!("cannot read pairs {}", pairs_path.display()))?;
-    let (mut result, embedded) = evaluate_alignment(&h, &r, &pairs, &model, samples, seeds, embedding)?;
     let steps = model.spec.flow.euler_steps;
     let mut sweep: Vec<usize> = [1, 2, 4, 8, 16].into_iter().filter(|&k| k < steps).collect();
     sweep.push(steps);
-    result.euler_steps = euler_steps_sweep(&model, &h, &r, &result, &sweep)?;
-    if let Some(o) = &oracle {
+    // Our flow and the oracle's side by side (each on every core as well).
+    let (ours, oracle_result) = rayon::join(
+        || -> anyhow::Result<_> {
+            let (mut result, embedded) = evaluate_alignment(&h, &r, &pairs, &model, samples, seeds, embedding)?;
+            result.euler_steps = euler_steps_sweep(&model, &h, &r, &result, &sweep)?;
+            Ok((result, embedded))
+        },
         // Only its latent-space figures are reported: the cheap, repeatable 2-D embedding.
-        let (o_result, _) = evaluate_alignment(&h, &r, &Pairs::default(), o, samples, seeds, Method::Pca)?;
+        || oracle.as_ref().map(|o| evaluate_alignment(&h, &r, &Pairs::default(), o, samples, seeds, Method::Pca)),
+    );
+    let (mut result, embedded) = ours?;
+    if let (Some(o), Some(o_result)) = (&oracle, oracle_result) {
+        let (o_result, _) = o_result?;
         result.oracle = Some(Oracle {
             n_pairs: o.spec.n_pairs,
             emd_after: o_result.emd_after,

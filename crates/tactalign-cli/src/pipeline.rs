@@ -7,11 +7,13 @@
 //! latents, aligned glove latents, the four policy variants, then the rollouts
 //! and the policy report.
 //!
-//! Stages come in groups of independent ones (the same command for the two
-//! embodiments, for our pairs and the oracle's, for the policy variants); with
-//! `--jobs 2` (the default on two or more cores) a group's stages run side by side
-//! as `tactalign` processes, each printing into `RUN/logs/`, shown once they have
-//! all ended.
+//! Each stage names the outputs of earlier stages it reads, and starts as soon
+//! as the stages writing them have ended. With `--jobs 2` (the default on two or
+//! more cores) up to two stages run at once, side by side as `tactalign`
+//! processes, each printing into `RUN/logs/`, shown when it ends: the glove's
+//! encoder is evaluated and encodes its recording while the robot's is still
+//! training, and the pairs are found meanwhile. With `--jobs 1` the stages run
+//! one after another in this process, in the order listed.
 //!
 //! A stage whose output exists is skipped (delete the output to run it again); a
 //! training stage whose run has checkpoints resumes from the last one (a finished
@@ -50,23 +52,41 @@ pub struct PipelineArgs {
     pub jobs: usize,
 }
 
-/// One stage: the `tactalign` arguments and the output that marks it done.
+/// One stage: the `tactalign` arguments, the output that marks it done, and
+/// what it reads of earlier stages.
 struct Stage {
     args: Vec<String>,
     output: PathBuf,
     /// Resumable training (`--resume` when its run has checkpoints).
     training: bool,
+    /// Files and directories written by earlier stages: it waits for every
+    /// earlier stage whose output lies at or under one of them.
+    reads: Vec<PathBuf>,
 }
 
 fn stage(output: PathBuf, args: &[&str]) -> Stage {
-    Stage { args: args.iter().map(|a| a.to_string()).collect(), output, training: false }
+    Stage { args: args.iter().map(|a| a.to_string()).collect(), output, training: false, reads: Vec::new() }
 }
-
-/// Independent stages, which may run side by side.
-type Group = Vec<Stage>;
 
 fn training(run: &Path, args: &[&str]) -> Stage {
     Stage { training: true, ..stage(run.join("checkpoints/last"), args) }
+}
+
+impl Stage {
+    /// The stage, reading `paths` (outputs of earlier stages, or directories
+    /// above them).
+    fn reading(self, paths: &[&Path]) -> Self {
+        Self { reads: paths.iter().map(|p| p.to_path_buf()).collect(), ..self }
+    }
+}
+
+/// For each stage, the earlier stages it waits for.
+fn dependencies(stages: &[Stage]) -> Vec<Vec<usize>> {
+    stages
+        .iter()
+        .enumerate()
+        .map(|(j, st)| (0..j).filter(|&i| st.reads.iter().any(|read| stages[i].output.starts_with(read))).collect())
+        .collect()
 }
 
 fn s(path: &Path) -> &str {
@@ -82,58 +102,80 @@ fn find(manifest: &Manifest, dir: &Path, role: &str, embodiment: Embodiment, tas
         .map(|d| dir.join(&d.path))
 }
 
-/// The stages after the benchmark exists (they read its manifest), in groups.
-fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Result<Vec<Group>> {
+/// The stages after the benchmark exists (they read its manifest), in an order
+/// that runs each after the stages it reads.
+fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Result<Vec<Stage>> {
     let (out, preset) = (args.out.as_path(), format!("{:?}", args.preset).to_lowercase());
     let (lat, report) = (out.join("latents"), out.join("report"));
     let p = preset.as_str();
-    let (mut train, mut evaluate, mut encode) = (Group::new(), Group::new(), Group::new());
-    let (mut force, mut recordings) = (Vec::new(), Vec::new());
+    let mut list = Vec::new();
+    let (mut force, mut recordings, mut encoders) = (Vec::new(), Vec::new(), Vec::new());
     for e in [Embodiment::Human, Embodiment::Robot] {
-        let name = e.to_string();
-        let encoder = out.join(format!("encoder_{name}"));
-        train.push(training(
+        let encoder = out.join(format!("encoder_{e}"));
+        list.push(training(
             &encoder,
-            &["train-encoder", "--embodiment", &name, "--data", s(data), "--preset", p, "--out", s(&encoder)],
+            &["train-encoder", "--embodiment", &e.to_string(), "--data", s(data), "--preset", p, "--out", s(&encoder)],
         ));
+        encoders.push(encoder);
+    }
+    for (e, encoder) in [Embodiment::Human, Embodiment::Robot].into_iter().zip(&encoders) {
+        let name = e.to_string();
         if let Some(f) = find(manifest, data, "force", e, None) {
-            evaluate.push(stage(
-                report.join(format!("encoder_{name}.json")),
-                &["eval-encoder", "--encoder", s(&encoder), "--dataset", s(&f), "--preset", p, "--report", s(&report)],
-            ));
+            list.push(
+                stage(
+                    report.join(format!("encoder_{name}.json")),
+                    &[
+                        "eval-encoder",
+                        "--encoder",
+                        s(encoder),
+                        "--dataset",
+                        s(&f),
+                        "--preset",
+                        p,
+                        "--report",
+                        s(&report),
+                    ],
+                )
+                .reading(&[encoder]),
+            );
             force.extend([format!("--{name}-force"), s(&f).to_string()]);
-            force.extend([format!("--{name}-encoder"), s(&encoder).to_string()]);
+            force.extend([format!("--{name}-encoder"), s(encoder).to_string()]);
         }
         let alignment = find(manifest, data, "alignment", e, None)
             .with_context(|| format!("{} lists no alignment recording of the {name}", data.join(MANIFEST).display()))?;
         let latents = lat.join(format!("alignment_{name}.safetensors"));
-        encode.push(stage(
-            latents.clone(),
-            &["encode", "--encoder", s(&encoder), "--dataset", s(&alignment), "--out", s(&latents)],
-        ));
+        list.push(
+            stage(
+                latents.clone(),
+                &["encode", "--encoder", s(encoder), "--dataset", s(&alignment), "--out", s(&latents)],
+            )
+            .reading(&[encoder]),
+        );
         recordings.push(alignment);
     }
     let [human, robot] = [&recordings[0], &recordings[1]];
     let (h_lat, r_lat) = (lat.join("alignment_human.safetensors"), lat.join("alignment_robot.safetensors"));
-    let (mut pair, mut flow_training, mut flows) = (Group::new(), Group::new(), Vec::new());
+    let mut flows = Vec::new();
     for (tag, oracle) in [("", false), ("_oracle", true)] {
         if oracle && !args.oracle {
             continue;
         }
-        let (pairs, flow) = (out.join(format!("pairs{tag}.safetensors")), out.join(format!("flow{tag}")));
+        let pairs = out.join(format!("pairs{tag}.safetensors"));
         let mut pair_args = vec!["pairs", "--human", s(human), "--robot", s(robot), "--out", s(&pairs)];
         if oracle {
             pair_args.push("--oracle");
         }
-        pair.push(stage(pairs.clone(), &pair_args));
-        let mut a = vec!["train-flow", "--human-latents", s(&h_lat), "--robot-latents", s(&r_lat)];
-        a.extend(["--pairs", s(&pairs), "--preset", p, "--out", s(&flow)]);
-        flow_training.push(training(&flow, &a));
-        flows.push(flow);
+        list.push(stage(pairs.clone(), &pair_args));
+        flows.push((out.join(format!("flow{tag}")), pairs));
     }
-    let pairs = out.join("pairs.safetensors");
-    let mut eval: Vec<&str> = vec!["eval-alignment", "--flow", s(&flows[0]), "--human-latents", s(&h_lat)];
-    eval.extend(["--robot-latents", s(&r_lat), "--pairs", s(&pairs), "--report", s(&report)]);
+    for (flow, pairs) in &flows {
+        let mut a = vec!["train-flow", "--human-latents", s(&h_lat), "--robot-latents", s(&r_lat)];
+        a.extend(["--pairs", s(pairs), "--preset", p, "--out", s(flow)]);
+        list.push(training(flow, &a).reading(&[&h_lat, &r_lat, pairs]));
+    }
+    let (flow, pairs) = &flows[0];
+    let mut eval: Vec<&str> = vec!["eval-alignment", "--flow", s(flow), "--human-latents", s(&h_lat)];
+    eval.extend(["--robot-latents", s(&r_lat), "--pairs", s(pairs), "--report", s(&report)]);
     if args.preset == Preset::Tiny {
         // Exact EMD is cubic in the sample size: small samples keep tiny runs fast.
         eval.extend(["--samples", "200", "--seeds", "2"]);
@@ -142,15 +184,16 @@ fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Resu
         eval.extend(force.iter().map(String::as_str));
         eval.extend(["--probe-preset", p]);
     }
-    if let Some(oracle) = flows.get(1) {
+    if let Some((oracle, _)) = flows.get(1) {
         eval.extend(["--oracle-flow", s(oracle)]);
     }
-    let mut list =
-        vec![train, evaluate, encode, pair, flow_training, vec![stage(report.join("alignment.json"), &eval)]];
+    // The encoders are read for the force probe.
+    let mut reads: Vec<&Path> = vec![&h_lat, &r_lat, pairs];
+    reads.extend(encoders.iter().map(PathBuf::as_path).chain(flows.iter().map(|(f, _)| f.as_path())));
+    list.push(stage(report.join("alignment.json"), &eval).reading(&reads));
     if args.policies {
-        list.extend(policy_stages(args, data, manifest, &flows[0]));
+        list.extend(policy_stages(args, data, manifest, &flows[0].0));
     }
-    list.retain(|group| !group.is_empty());
     Ok(list)
 }
 
@@ -158,7 +201,7 @@ fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Resu
 /// variants (the four of the paper's Tables 1-2; for a task with human
 /// demonstrations only, Table 3's three, rolled out with the robot encoder); then one
 /// evaluation of them all.
-fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &Path) -> Vec<Group> {
+fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &Path) -> Vec<Stage> {
     let (out, preset) = (args.out.as_path(), format!("{:?}", args.preset).to_lowercase());
     let (lat, p) = (out.join("latents"), preset.as_str());
     let robot_encoder = out.join("encoder_robot");
@@ -169,49 +212,50 @@ fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &P
         }
     }
     let mut list = Vec::new();
-    let mut evaluated: Vec<String> = vec!["eval-policy".into()];
+    let (mut evaluated, mut policies): (Vec<String>, Vec<PathBuf>) = (vec!["eval-policy".into()], Vec::new());
     for task in tasks {
         let recording = |e| find(manifest, data, "cotrain", e, Some(task));
         let Some(human) = recording(Embodiment::Human) else { continue };
         let robot = recording(Embodiment::Robot);
         let latents = |tag: &str| lat.join(format!("cotrain_{task}_{tag}.safetensors"));
         let (h, r, g) = (latents("human"), latents("robot"), latents("human_aligned"));
-        let mut encode = Group::new();
         for (e, dataset, file) in [("human", Some(&human), &h), ("robot", robot.as_ref(), &r)] {
             let Some(dataset) = dataset else { continue };
             let encoder = out.join(format!("encoder_{e}"));
-            encode.push(stage(
-                file.clone(),
-                &["encode", "--encoder", s(&encoder), "--dataset", s(dataset), "--out", s(file)],
-            ));
+            list.push(
+                stage(file.clone(), &["encode", "--encoder", s(&encoder), "--dataset", s(dataset), "--out", s(file)])
+                    .reading(&[&encoder]),
+            );
         }
-        list.push(encode);
-        list.push(vec![stage(g.clone(), &["align", "--flow", s(flow), "--latents", s(&h), "--out", s(&g)])]);
+        list.push(
+            stage(g.clone(), &["align", "--flow", s(flow), "--latents", s(&h), "--out", s(&g)]).reading(&[flow, &h]),
+        );
         // The robot's touch: its latents, or (no robot demonstrations) its encoder.
-        let robot_touch = match robot {
-            Some(_) => vec!["--robot-latents", s(&r)],
-            None => vec!["--robot-encoder", s(&robot_encoder)],
+        let robot_touch: Vec<(&str, &Path)> = match robot {
+            Some(_) => vec![("--robot-latents", &r)],
+            None => vec![("--robot-encoder", &robot_encoder)],
         };
-        let glove = |latents| [robot_touch.as_slice(), &["--human-latents", latents]].concat();
-        let mut variants: Vec<(&str, Vec<&str>)> =
-            vec![("no_tactile", vec![]), ("no_alignment", glove(s(&h))), ("full", glove(s(&g)))];
+        let glove = |latents| [robot_touch.as_slice(), &[("--human-latents", latents)]].concat();
+        let mut variants: Vec<(&str, Vec<(&str, &Path)>)> =
+            vec![("no_tactile", vec![]), ("no_alignment", glove(&h)), ("full", glove(&g))];
         if robot.is_some() {
             variants.insert(0, ("robot_only", robot_touch.clone()));
         }
-        let mut policies = Group::new();
         for (variant, inputs) in variants {
             let run = out.join(format!("policy_{task}_{variant}"));
             let mut a = vec!["train-policy", "--data", s(data), "--task", task, "--variant", variant];
-            a.extend(inputs);
+            a.extend(inputs.iter().flat_map(|&(flag, path)| [flag, s(path)]));
             a.extend(["--preset", p, "--out", s(&run)]);
-            policies.push(training(&run, &a));
+            let reads: Vec<&Path> = inputs.iter().map(|&(_, path)| path).collect();
+            list.push(training(&run, &a).reading(&reads));
             evaluated.extend(["--policy".into(), s(&run).to_string()]);
+            policies.push(run);
         }
-        list.push(policies);
     }
     evaluated.extend(["--report".into(), s(&out.join("report")).to_string(), "--expert".into()]);
     let refs: Vec<&str> = evaluated.iter().map(String::as_str).collect();
-    list.push(vec![stage(out.join("report/policy.json"), &refs)]);
+    let reads: Vec<&Path> = policies.iter().map(PathBuf::as_path).collect();
+    list.push(stage(out.join("report/policy.json"), &refs).reading(&reads));
     list
 }
 
@@ -247,37 +291,64 @@ struct Job {
     args: Vec<String>,
 }
 
-/// Runs every job at once, each as its own `tactalign` process printing into
-/// its log; shows each log once all have ended; their times in seconds.
-fn run_side_by_side(w: &mut impl Write, jobs: &[Job]) -> anyhow::Result<Vec<f64>> {
+/// How a stage stands while the pipeline runs.
+#[derive(Clone, Copy, PartialEq)]
+enum State {
+    Waiting,
+    Running,
+    /// Done, skipped or failed: stages reading it may start (a failure stops
+    /// the pipeline once the running stages have ended).
+    Ended,
+}
+
+/// Runs `jobs` (`None`: done already), up to `slots` at once, each as its own
+/// `tactalign` process printing into its log, and each once the jobs it
+/// depends on (`deps`) have ended; shows each log when its job ends. Returns
+/// each job's command and time in seconds.
+fn run_side_by_side(
+    w: &mut impl Write,
+    jobs: &[Option<Job>],
+    deps: &[Vec<usize>],
+    slots: usize,
+) -> anyhow::Result<Vec<(String, f64)>> {
     let exe = std::env::current_exe().context("cannot find the tactalign executable to run stages side by side")?;
-    for job in jobs {
-        writeln!(w, "[{}] tactalign {} (side by side: {})", job.label, job.args.join(" "), job.log.display())?;
-    }
-    w.flush()?;
-    let ended: Vec<std::io::Result<(ExitStatus, f64)>> = std::thread::scope(|scope| {
-        let running: Vec<_> = jobs
-            .iter()
-            .map(|job| {
-                scope.spawn(|| {
-                    let log = File::create(&job.log)?;
-                    let started = Instant::now();
-                    let status = Command::new(&exe).args(&job.args).stdout(log.try_clone()?).stderr(log).status()?;
-                    Ok((status, started.elapsed().as_secs_f64()))
-                })
-            })
-            .collect();
-        running.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(std::io::Error::other("panicked")))).collect()
-    });
-    let mut times = Vec::new();
-    let mut failed = Vec::new();
-    for (job, result) in jobs.iter().zip(ended) {
+    let mut state: Vec<State> = jobs.iter().map(|j| if j.is_some() { State::Waiting } else { State::Ended }).collect();
+    let (mut times, mut failed) = (Vec::new(), Vec::new());
+    let (sender, ended) = std::sync::mpsc::channel();
+    let mut running = 0;
+    loop {
+        while running < slots && failed.is_empty() {
+            let ready = |j: usize| state[j] == State::Waiting && deps[j].iter().all(|&i| state[i] == State::Ended);
+            let next =
+                jobs.iter().enumerate().find_map(|(j, job)| job.as_ref().filter(|_| ready(j)).map(|job| (j, job)));
+            let Some((j, job)) = next else { break };
+            writeln!(w, "[{}] tactalign {} (log: {})", job.label, job.args.join(" "), job.log.display())?;
+            w.flush()?;
+            let (exe, args, log, sender) = (exe.clone(), job.args.clone(), job.log.clone(), sender.clone());
+            std::thread::spawn(move || {
+                let started = Instant::now();
+                let status = File::create(&log)
+                    .and_then(|log| Command::new(&exe).args(&args).stdout(log.try_clone()?).stderr(log).status());
+                // The pipeline waits for every job it started, so it is still listening.
+                let _ = sender.send((j, status.map(|status| (status, started.elapsed().as_secs_f64()))));
+            });
+            state[j] = State::Running;
+            running += 1;
+        }
+        if running == 0 {
+            break;
+        }
+        let (j, result): (usize, std::io::Result<(ExitStatus, f64)>) =
+            ended.recv().context("internal: a pipeline stage's thread ended without a word")?;
+        (state[j], running) = (State::Ended, running - 1);
+        let Some(job) = &jobs[j] else { continue };
         match std::fs::read(&job.log) {
             Ok(bytes) => writeln!(w, "[{}] output:\n{}", job.label, String::from_utf8_lossy(&bytes).trim_end())?,
             Err(e) => writeln!(w, "[{}] cannot read its output {}: {e}", job.label, job.log.display())?,
         }
+        w.flush()?;
         match result {
-            Ok((status, secs)) if status.success() => times.push(secs),
+            Ok((status, secs)) if status.success() => times.push((job.args[0].clone(), secs)),
             Ok((status, _)) => failed.push(format!("stage {} ({status}; output in {})", job.label, job.log.display())),
             Err(e) => failed.push(format!("stage {} (cannot run it: {e})", job.label)),
         }
@@ -308,28 +379,22 @@ pub fn pipeline_command(w: &mut impl Write, args: &PipelineArgs) -> anyhow::Resu
         }
     }
     let manifest = read_manifest(&data)?;
-    let groups = stages(args, &data, &manifest)?;
-    let total: usize = groups.iter().map(Vec::len).sum();
+    let stages = stages(args, &data, &manifest)?;
     let logs = args.out.join("logs");
-    let mut number = 0;
-    for group in &groups {
-        let mut jobs = Vec::new();
-        for st in group {
-            number += 1;
-            let label = format!("{number}/{total}");
-            if let Some(a) = pending(w, &label, st)? {
-                jobs.push(Job { label, log: logs.join(format!("{number:02}_{}.log", st.args[0])), args: a });
-            }
+    let mut jobs = Vec::new();
+    for (number, st) in (1..).zip(&stages) {
+        let label = format!("{number}/{}", stages.len());
+        let log = logs.join(format!("{number:02}_{}.log", st.args[0]));
+        jobs.push(pending(w, &label, st)?.map(|args| Job { label, log, args }));
+    }
+    if args.jobs <= 1 {
+        for job in jobs.iter().flatten() {
+            add(&job.args[0], run_here(w, &job.label, &job.args)?);
         }
-        for chunk in jobs.chunks(args.jobs.max(1)) {
-            if let [job] = chunk {
-                add(&job.args[0], run_here(w, &job.label, &job.args)?);
-                continue;
-            }
-            std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
-            for (job, secs) in chunk.iter().zip(run_side_by_side(w, chunk)?) {
-                add(&job.args[0], secs);
-            }
+    } else if jobs.iter().any(Option::is_some) {
+        std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+        for (command, secs) in run_side_by_side(w, &jobs, &dependencies(&stages), args.jobs)? {
+            add(&command, secs);
         }
     }
     writeln!(
@@ -342,4 +407,92 @@ pub fn pipeline_command(w: &mut impl Write, args: &PipelineArgs) -> anyhow::Resu
     }
     writeln!(w, "reports: {}", args.out.join("report").display())?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use tactalign_sim::synth::{ManifestEntry, SynthConfig};
+
+    use super::*;
+
+    /// What each stage of a benchmark run with policies waits for, as
+    /// `command output` lines.
+    fn waits() -> Vec<(String, Vec<String>)> {
+        let entry = |role: &str, embodiment, task: Option<&str>| ManifestEntry {
+            role: role.into(),
+            embodiment,
+            task: task.map(Into::into),
+            path: format!("{role}_{embodiment}"),
+            episodes: 1,
+            frames: 1,
+        };
+        let mut datasets = Vec::new();
+        for e in [Embodiment::Human, Embodiment::Robot] {
+            datasets.extend([entry("alignment", e, None), entry("force", e, None)]);
+        }
+        // Light bulb: human demonstrations only.
+        datasets.extend([
+            entry("cotrain", Embodiment::Human, Some("pivoting")),
+            entry("cotrain", Embodiment::Robot, Some("pivoting")),
+        ]);
+        datasets.push(entry("cotrain", Embodiment::Human, Some("light_bulb")));
+        let manifest = Manifest {
+            format_version: 1,
+            preset: "tiny".into(),
+            seed: 0,
+            config: SynthConfig::preset(Preset::Tiny),
+            datasets,
+            demonstrator_success: Vec::new(),
+        };
+        let args = PipelineArgs {
+            preset: Preset::Tiny,
+            out: "run".into(),
+            data: None,
+            seed: 0,
+            oracle: true,
+            policies: true,
+            jobs: 2,
+        };
+        let list = stages(&args, Path::new("run"), &manifest).unwrap_or_default();
+        let name = |st: &Stage| format!("{} {}", st.args[0], st.output.display());
+        let deps = dependencies(&list);
+        list.iter().zip(deps).map(|(st, d)| (name(st), d.into_iter().map(|i| name(&list[i])).collect())).collect()
+    }
+
+    fn of<'a>(waits: &'a [(String, Vec<String>)], stage: &str) -> Vec<&'a str> {
+        let found = waits.iter().find(|(name, _)| name == stage);
+        let mut names: Vec<&str> = found.map(|(_, d)| d.iter().map(String::as_str).collect()).unwrap_or_default();
+        names.sort_unstable();
+        names
+    }
+
+    #[test]
+    fn each_stage_waits_for_the_stages_it_reads_and_no_others() {
+        let w = waits();
+        assert_eq!(w.len(), 24, "{w:#?}");
+        let (human, robot) =
+            ("train-encoder run/encoder_human/checkpoints/last", "train-encoder run/encoder_robot/checkpoints/last");
+        let (h_lat, r_lat) =
+            ("encode run/latents/alignment_human.safetensors", "encode run/latents/alignment_robot.safetensors");
+        let (pairs, oracle_pairs) = ("pairs run/pairs.safetensors", "pairs run/pairs_oracle.safetensors");
+        let (flow, oracle_flow) =
+            ("train-flow run/flow/checkpoints/last", "train-flow run/flow_oracle/checkpoints/last");
+        assert!(of(&w, human).is_empty() && of(&w, robot).is_empty() && of(&w, pairs).is_empty());
+        // The glove's side goes on while the robot's encoder trains.
+        assert_eq!(of(&w, "eval-encoder run/report/encoder_human.json"), [human]);
+        assert_eq!(of(&w, h_lat), [human]);
+        assert_eq!(of(&w, flow), [h_lat, r_lat, pairs]);
+        assert_eq!(of(&w, oracle_flow), [h_lat, r_lat, oracle_pairs]);
+        let mut report = vec![h_lat, r_lat, pairs, human, robot, flow, oracle_flow];
+        report.sort_unstable();
+        assert_eq!(of(&w, "eval-alignment run/report/alignment.json"), report);
+        // Policies: the aligned latents wait for the flow and the glove's latents.
+        let aligned = "align run/latents/cotrain_pivoting_human_aligned.safetensors";
+        assert_eq!(of(&w, aligned), ["encode run/latents/cotrain_pivoting_human.safetensors", flow]);
+        let bulb = |variant: &str| format!("train-policy run/policy_light_bulb_{variant}/checkpoints/last");
+        assert!(of(&w, &bulb("no_tactile")).is_empty(), "{w:#?}");
+        let bulb_aligned = "align run/latents/cotrain_light_bulb_human_aligned.safetensors";
+        assert_eq!(of(&w, &bulb("full")), [bulb_aligned, robot]);
+        assert_eq!(of(&w, "eval-policy run/report/policy.json").len(), 7, "{w:#?}");
+    }
 }

@@ -437,7 +437,7 @@ fn the_pipeline_command_runs_every_alignment_stage_and_skips_finished_ones() {
     // Two stages at a time, each its own process with its log under run/logs.
     let printed = ok(&["pipeline", "--preset", "tiny", "--out", "run", "--jobs", "2"], cwd);
     assert!(printed.contains("[benchmark] tactalign synth --preset tiny"), "{printed}");
-    assert!(printed.contains("(side by side: run/logs/01_train-encoder.log)"), "{printed}");
+    assert!(printed.contains("(log: run/logs/01_train-encoder.log)"), "{printed}");
     assert!(printed.contains("[2/11] output:") && cwd.join("run/logs/02_train-encoder.log").is_file(), "{printed}");
     assert!(printed.contains("tactalign pairs") && printed.contains("--oracle"), "{printed}");
     let report: serde_json::Value =
@@ -450,7 +450,7 @@ fn the_pipeline_command_runs_every_alignment_stage_and_skips_finished_ones() {
     // Your own data: a benchmark-style directory, outputs elsewhere, no oracle by default.
     // One stage at a time, in this process.
     let own = ok(&["pipeline", "--preset", "tiny", "--data", "run", "--out", "own", "--jobs", "1"], cwd);
-    assert!(!own.contains("side by side") && !cwd.join("own/logs").exists(), "{own}");
+    assert!(!own.contains("(log: ") && !cwd.join("own/logs").exists(), "{own}");
     assert!(!own.contains("--oracle") && !own.contains("[benchmark]"), "{own}");
     assert!(cwd.join("own/report/alignment.json").is_file(), "{own}");
     // A second run skips what exists and resumes the finished training runs.

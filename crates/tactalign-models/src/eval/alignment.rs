@@ -20,6 +20,7 @@ use std::path::Path;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use tactalign_data::pairs::Pairs;
 use tactalign_data::preprocess::WindowIndex;
@@ -201,34 +202,28 @@ pub fn evaluate_alignment(
     let (h, r) = (std.apply(&human.values), std.apply(&robot.values));
     let pick = |values: &[f32], rows: &[usize]| pick_rows(values, d, rows);
     let align = |rows: &[usize]| std.apply(&flow.align_values(&pick(&human.values, rows), flow.spec.flow.euler_steps));
-    let mut sums = [0.0; 6]; // before, after, floor; then on the 2-D embedding
-    let mut subsample_reductions = Vec::with_capacity(seeds);
-    let mut embedded: Option<Embedded> = None;
-    for seed in 0..seeds {
-        let (h_rows, r_rows) = subsample(seed, human.len(), robot.len(), n);
-        let sets = [pick(&h, &h_rows), align(&h_rows), pick(&r, &r_rows[..n]), pick(&r, &r_rows[n..2 * n])];
-        let [hs, gs, ra, rb] = &sets;
-        embedded.get_or_insert_with(|| Embedded {
-            standardizer: std.clone(),
-            method,
-            human: hs.clone(),
-            robot: ra.clone(),
-            aligned: gs.clone(),
-            human_rows: h_rows.clone(),
-        });
-        let flat = embed(&[hs.as_slice(), gs, ra, rb], d, method);
-        let flat = [0, 1, 2, 3].map(|i| flat[i].as_slice());
-        for (k, (sets, dim)) in [(sets.each_ref().map(Vec::as_slice), d), (flat, 2)].into_iter().enumerate() {
-            let [hs, gs, ra, rb] = sets;
-            let (before, after) = (emd(hs, ra, dim)?, emd(gs, ra, dim)?);
-            sums[3 * k] += before;
-            sums[3 * k + 1] += after;
-            sums[3 * k + 2] += emd(rb, ra, dim)?;
-            if k == 1 {
-                subsample_reductions.push(1.0 - after / before); // on the 2-D embedding
+    // One subsample per seed, on every core: its sets, and their EMDs (before,
+    // after, floor; then on the 2-D embedding).
+    let measured: Vec<([Vec<f32>; 4], Vec<usize>, [f64; 6])> = (0..seeds)
+        .into_par_iter()
+        .map(|seed| {
+            let (h_rows, r_rows) = subsample(seed, human.len(), robot.len(), n);
+            let sets = [pick(&h, &h_rows), align(&h_rows), pick(&r, &r_rows[..n]), pick(&r, &r_rows[n..2 * n])];
+            let flat = embed(&sets.each_ref().map(Vec::as_slice), d, method);
+            let mut emds = [0.0; 6];
+            let spaces = [(sets.each_ref().map(Vec::as_slice), d), ([0, 1, 2, 3].map(|i| flat[i].as_slice()), 2)];
+            for (k, ([hs, gs, ra, rb], dim)) in spaces.into_iter().enumerate() {
+                emds[3 * k..3 * k + 3].copy_from_slice(&[emd(hs, ra, dim)?, emd(gs, ra, dim)?, emd(rb, ra, dim)?]);
             }
-        }
+            Ok((sets, h_rows, emds))
+        })
+        .collect::<Result<_>>()?;
+    // Summed in seed order, so the figures do not depend on the core count.
+    let mut sums = [0.0; 6];
+    for (_, _, emds) in &measured {
+        sums.iter_mut().zip(emds).for_each(|(sum, v)| *sum += v);
     }
+    let subsample_reductions = measured.iter().map(|(_, _, e)| 1.0 - e[4] / e[3]).collect();
     let [before, after, floor, before_2d, after_2d, floor_2d] = sums.map(|v| v / seeds as f64);
     let coverage = |latents: &Latents, used: HashSet<WindowIndex>| {
         latents.index.iter().filter(|w| used.contains(w)).count() as f64 / latents.len().max(1) as f64
@@ -258,7 +253,10 @@ pub fn evaluate_alignment(
         oracle: None,
         euler_steps: Vec::new(),
     };
-    let embedded = embedded.ok_or_else(|| ModelError::config("seeds", seeds, "must be at least 1"))?;
+    let Some(([hs, gs, ra, _], human_rows, _)) = measured.into_iter().next() else {
+        return Err(ModelError::config("seeds", seeds, "must be at least 1"));
+    };
+    let embedded = Embedded { standardizer: std, method, human: hs, robot: ra, aligned: gs, human_rows };
     Ok((report, embedded))
 }
 
@@ -307,13 +305,23 @@ pub fn euler_steps_sweep(
     let (d, n) = (robot.dim, report.n_samples);
     let std = Standardizer::fit(&robot.values, d, 1e-6);
     let pick = |values: &[f32], rows: &[usize]| pick_rows(values, d, rows);
+    // Per seed, on every core: the EMD after each step count but the flow's own.
+    let per_seed: Vec<Vec<f64>> = (0..report.n_seeds)
+        .into_par_iter()
+        .map(|seed| {
+            let (h_rows, r_rows) = subsample(seed, human.len(), robot.len(), n);
+            let (hs, ra) = (pick(&human.values, &h_rows), std.apply(&pick(&robot.values, &r_rows[..n])));
+            let other = steps.iter().map(|&k| match k == flow.spec.flow.euler_steps {
+                true => Ok(0.0),
+                false => emd(&std.apply(&flow.align_values(&hs, k)), &ra, d),
+            });
+            other.collect()
+        })
+        .collect::<Result<_>>()?;
+    // Summed in seed order.
     let mut after = vec![0.0; steps.len()];
-    for seed in 0..report.n_seeds {
-        let (h_rows, r_rows) = subsample(seed, human.len(), robot.len(), n);
-        let (hs, ra) = (pick(&human.values, &h_rows), std.apply(&pick(&robot.values, &r_rows[..n])));
-        for (sum, &k) in after.iter_mut().zip(steps).filter(|(_, k)| **k != flow.spec.flow.euler_steps) {
-            *sum += emd(&std.apply(&flow.align_values(&hs, k)), &ra, d)? / report.n_seeds as f64;
-        }
+    for emds in &per_seed {
+        after.iter_mut().zip(emds).for_each(|(sum, v)| *sum += v / report.n_seeds as f64);
     }
     let (before, floor) = (report.emd_before, report.emd_floor);
     Ok(steps
@@ -394,14 +402,21 @@ pub fn force_transfer(
     }
     let r_latents = robot.encoder.encode_windows(&r.windows);
     let h_latents = human.encoder.encode_windows(&h.windows);
-    let aligned = flow.align_values(&h_latents, flow.spec.flow.euler_steps);
+    // The glove latents through each flow, on every core (one flow per core).
+    let mut carried: Vec<Vec<f32>> = std::iter::once(&flow)
+        .chain(also)
+        .collect::<Vec<_>>()
+        .into_par_iter()
+        .map(|f| f.align_values(&h_latents, f.spec.flow.euler_steps))
+        .collect();
+    let aligned = carried.remove(0);
     let (x_train, x_test) = (encoder::rows(&r_latents, d, &r.test, false), encoder::rows(&r_latents, d, &r.test, true));
     let (y_train, y_test) = (encoder::rows(&r.force, 3, &r.test, false), encoder::rows(&r.force, 3, &r.test, true));
     let standardizer = Standardizer::fit(&x_train, d, 1e-6);
     let mut inputs = vec![standardizer.apply(&x_test), standardizer.apply(&h_latents), standardizer.apply(&aligned)];
     let mut targets = vec![&y_test, &h.force, &h.force];
-    for other in also {
-        inputs.push(standardizer.apply(&other.align_values(&h_latents, other.spec.flow.euler_steps)));
+    for other in &carried {
+        inputs.push(standardizer.apply(other));
         targets.push(&h.force);
     }
     if work.exists() {
