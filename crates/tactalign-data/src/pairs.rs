@@ -240,17 +240,21 @@ const ROWS: usize = NORM_ROWS + 18;
 /// block the last one of a task is partly empty).
 const QUERIES_PER_TASK: usize = 64;
 
-/// The most queries screened together against each run of robot transitions.
+/// The most queries screened together against each run of robot transitions
+/// (with AVX-512's 32 vector registers).
 const QUERY_BLOCK: usize = 8;
+
+/// Queries screened together with 16 vector registers (AVX2): with 8, the
+/// AVX2 build kept some accumulators on the stack, loaded and stored on every
+/// axis.
+const QUERY_BLOCK_16_REGISTERS: usize = 6;
 
 /// Queries screened together with instruction set `S`: a block's `2 q`
 /// accumulators, the run's two vectors and a broadcast query value must fit in
-/// the vector registers, 32 with AVX-512 (8 queries) and 16 with AVX2 (6; with
-/// 8, the AVX2 build kept some accumulators on the stack, loaded and stored on
-/// every axis).
+/// the vector registers.
 #[inline(always)]
 fn block_len<S: Simd>() -> usize {
-    if S::F32_LANES >= 16 { QUERY_BLOCK } else { 6 }
+    if S::F32_LANES >= 16 { QUERY_BLOCK } else { QUERY_BLOCK_16_REGISTERS }
 }
 
 /// Runs of robot transitions a query's bound is first tightened on: the scan
