@@ -121,36 +121,17 @@ fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Resu
     for (e, encoder) in [Embodiment::Human, Embodiment::Robot].into_iter().zip(&encoders) {
         let name = e.to_string();
         if let Some(f) = find(manifest, data, "force", e, None) {
-            list.push(
-                stage(
-                    report.join(format!("encoder_{name}.json")),
-                    &[
-                        "eval-encoder",
-                        "--encoder",
-                        s(encoder),
-                        "--dataset",
-                        s(&f),
-                        "--preset",
-                        p,
-                        "--report",
-                        s(&report),
-                    ],
-                )
-                .reading(&[encoder]),
-            );
+            let a =
+                ["eval-encoder", "--encoder", s(encoder), "--dataset", s(&f), "--preset", p, "--report", s(&report)];
+            list.push(stage(report.join(format!("encoder_{name}.json")), &a).reading(&[encoder]));
             force.extend([format!("--{name}-force"), s(&f).to_string()]);
             force.extend([format!("--{name}-encoder"), s(encoder).to_string()]);
         }
         let alignment = find(manifest, data, "alignment", e, None)
             .with_context(|| format!("{} lists no alignment recording of the {name}", data.join(MANIFEST).display()))?;
         let latents = lat.join(format!("alignment_{name}.safetensors"));
-        list.push(
-            stage(
-                latents.clone(),
-                &["encode", "--encoder", s(encoder), "--dataset", s(&alignment), "--out", s(&latents)],
-            )
-            .reading(&[encoder]),
-        );
+        let a = ["encode", "--encoder", s(encoder), "--dataset", s(&alignment), "--out", s(&latents)];
+        list.push(stage(latents.clone(), &a).reading(&[encoder]));
         recordings.push(alignment);
     }
     let [human, robot] = [&recordings[0], &recordings[1]];

@@ -223,7 +223,7 @@ pub fn evaluate_alignment(
     for (_, _, emds) in &measured {
         sums.iter_mut().zip(emds).for_each(|(sum, v)| *sum += v);
     }
-    let subsample_reductions = measured.iter().map(|(_, _, e)| 1.0 - e[4] / e[3]).collect();
+    let subsample_reductions = measured.iter().map(|(_, _, [.., before, after, _])| 1.0 - after / before).collect();
     let [before, after, floor, before_2d, after_2d, floor_2d] = sums.map(|v| v / seeds as f64);
     let coverage = |latents: &Latents, used: HashSet<WindowIndex>| {
         latents.index.iter().filter(|w| used.contains(w)).count() as f64 / latents.len().max(1) as f64
@@ -311,11 +311,11 @@ pub fn euler_steps_sweep(
         .map(|seed| {
             let (h_rows, r_rows) = subsample(seed, human.len(), robot.len(), n);
             let (hs, ra) = (pick(&human.values, &h_rows), std.apply(&pick(&robot.values, &r_rows[..n])));
-            let other = steps.iter().map(|&k| match k == flow.spec.flow.euler_steps {
-                true => Ok(0.0),
-                false => emd(&std.apply(&flow.align_values(&hs, k)), &ra, d),
-            });
-            other.collect()
+            let own = flow.spec.flow.euler_steps;
+            let emds = steps
+                .iter()
+                .map(|&k| if k == own { Ok(0.0) } else { emd(&std.apply(&flow.align_values(&hs, k)), &ra, d) });
+            emds.collect()
         })
         .collect::<Result<_>>()?;
     // Summed in seed order.
@@ -402,7 +402,7 @@ pub fn force_transfer(
     }
     let r_latents = robot.encoder.encode_windows(&r.windows);
     let h_latents = human.encoder.encode_windows(&h.windows);
-    // The glove latents through each flow, on every core (one flow per core).
+    // The glove latents through each flow, the flows side by side.
     let mut carried: Vec<Vec<f32>> = std::iter::once(&flow)
         .chain(also)
         .collect::<Vec<_>>()
