@@ -202,9 +202,8 @@ pub fn evaluate_alignment(
     let (h, r) = (std.apply(&human.values), std.apply(&robot.values));
     let pick = |values: &[f32], rows: &[usize]| pick_rows(values, d, rows);
     let align = |rows: &[usize]| std.apply(&flow.align_values(&pick(&human.values, rows), flow.spec.flow.euler_steps));
-    // One subsample per seed, on every core: its sets, and their EMDs (before,
-    // after, floor; then on the 2-D embedding).
-    let measured: Vec<([Vec<f32>; 4], Vec<usize>, [f64; 6])> = (0..seeds)
+    // One subsample per seed, on every core.
+    let measured: Vec<Subsample> = (0..seeds)
         .into_par_iter()
         .map(|seed| {
             let (h_rows, r_rows) = subsample(seed, human.len(), robot.len(), n);
@@ -215,15 +214,15 @@ pub fn evaluate_alignment(
             for (k, ([hs, gs, ra, rb], dim)) in spaces.into_iter().enumerate() {
                 emds[3 * k..3 * k + 3].copy_from_slice(&[emd(hs, ra, dim)?, emd(gs, ra, dim)?, emd(rb, ra, dim)?]);
             }
-            Ok((sets, h_rows, emds))
+            Ok(Subsample { sets, human_rows: h_rows, emds })
         })
         .collect::<Result<_>>()?;
     // Summed in seed order, so the figures do not depend on the core count.
     let mut sums = [0.0; 6];
-    for (_, _, emds) in &measured {
-        sums.iter_mut().zip(emds).for_each(|(sum, v)| *sum += v);
+    for m in &measured {
+        sums.iter_mut().zip(m.emds).for_each(|(sum, v)| *sum += v);
     }
-    let subsample_reductions = measured.iter().map(|(_, _, [.., before, after, _])| 1.0 - after / before).collect();
+    let subsample_reductions = measured.iter().map(|m| 1.0 - m.emds[4] / m.emds[3]).collect();
     let [before, after, floor, before_2d, after_2d, floor_2d] = sums.map(|v| v / seeds as f64);
     let coverage = |latents: &Latents, used: HashSet<WindowIndex>| {
         latents.index.iter().filter(|w| used.contains(w)).count() as f64 / latents.len().max(1) as f64
@@ -253,11 +252,22 @@ pub fn evaluate_alignment(
         oracle: None,
         euler_steps: Vec::new(),
     };
-    let Some(([hs, gs, ra, _], human_rows, _)) = measured.into_iter().next() else {
+    let Some(Subsample { sets: [hs, gs, ra, _], human_rows, .. }) = measured.into_iter().next() else {
         return Err(ModelError::config("seeds", seeds, "must be at least 1"));
     };
     let embedded = Embedded { standardizer: std, method, human: hs, robot: ra, aligned: gs, human_rows };
     Ok((report, embedded))
+}
+
+/// One seeded subsample of [`evaluate_alignment`].
+struct Subsample {
+    /// `(n, d)` each, standardised: H, g(H), R_a, R_b.
+    sets: [Vec<f32>; 4],
+    /// Rows of the glove latents in it.
+    human_rows: Vec<usize>,
+    /// EMD(H, R_a), EMD(g(H), R_a), EMD(R_b, R_a); then the same on the 2-D
+    /// embedding.
+    emds: [f64; 6],
 }
 
 /// The `rows` of `(N, d)` row-major `values`, in order.
