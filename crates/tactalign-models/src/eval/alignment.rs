@@ -209,21 +209,21 @@ pub fn evaluate_alignment(
             let (h_rows, r_rows) = subsample(seed, human.len(), robot.len(), n);
             let sets = [pick(&h, &h_rows), align(&h_rows), pick(&r, &r_rows[..n]), pick(&r, &r_rows[n..2 * n])];
             let flat = embed(&sets.each_ref().map(Vec::as_slice), d, method);
-            let mut emds = [0.0; 6];
+            let mut emds = [[0.0; 3]; 2];
             let spaces = [(sets.each_ref().map(Vec::as_slice), d), ([0, 1, 2, 3].map(|i| flat[i].as_slice()), 2)];
-            for (k, ([hs, gs, ra, rb], dim)) in spaces.into_iter().enumerate() {
-                emds[3 * k..3 * k + 3].copy_from_slice(&[emd(hs, ra, dim)?, emd(gs, ra, dim)?, emd(rb, ra, dim)?]);
+            for (e, ([hs, gs, ra, rb], dim)) in emds.iter_mut().zip(spaces) {
+                *e = [emd(hs, ra, dim)?, emd(gs, ra, dim)?, emd(rb, ra, dim)?];
             }
             Ok(Subsample { sets, human_rows: h_rows, emds })
         })
         .collect::<Result<_>>()?;
     // Summed in seed order, so the figures do not depend on the core count.
-    let mut sums = [0.0; 6];
+    let mut sums = [[0.0; 3]; 2];
     for m in &measured {
-        sums.iter_mut().zip(m.emds).for_each(|(sum, v)| *sum += v);
+        sums.iter_mut().flatten().zip(m.emds.iter().flatten()).for_each(|(sum, v)| *sum += v);
     }
-    let subsample_reductions = measured.iter().map(|m| 1.0 - m.emds[4] / m.emds[3]).collect();
-    let [before, after, floor, before_2d, after_2d, floor_2d] = sums.map(|v| v / seeds as f64);
+    let subsample_reductions = measured.iter().map(|m| 1.0 - m.emds[1][1] / m.emds[1][0]).collect();
+    let [[before, after, floor], [before_2d, after_2d, floor_2d]] = sums.map(|s| s.map(|v| v / seeds as f64));
     let coverage = |latents: &Latents, used: HashSet<WindowIndex>| {
         latents.index.iter().filter(|w| used.contains(w)).count() as f64 / latents.len().max(1) as f64
     };
@@ -265,9 +265,9 @@ struct Subsample {
     sets: [Vec<f32>; 4],
     /// Rows of the glove latents in it.
     human_rows: Vec<usize>,
-    /// EMD(H, R_a), EMD(g(H), R_a), EMD(R_b, R_a); then the same on the 2-D
-    /// embedding.
-    emds: [f64; 6],
+    /// EMD(H, R_a), EMD(g(H), R_a), EMD(R_b, R_a): in latent space, then on
+    /// the 2-D embedding.
+    emds: [[f64; 3]; 2],
 }
 
 /// The `rows` of `(N, d)` row-major `values`, in order.
@@ -413,12 +413,9 @@ pub fn force_transfer(
     let r_latents = robot.encoder.encode_windows(&r.windows);
     let h_latents = human.encoder.encode_windows(&h.windows);
     // The glove latents through each flow, the flows side by side.
-    let mut carried: Vec<Vec<f32>> = std::iter::once(&flow)
-        .chain(also)
-        .collect::<Vec<_>>()
-        .into_par_iter()
-        .map(|f| f.align_values(&h_latents, f.spec.flow.euler_steps))
-        .collect();
+    let flows: Vec<&Flow> = std::iter::once(flow).chain(also.iter().copied()).collect();
+    let mut carried: Vec<Vec<f32>> =
+        flows.par_iter().map(|f| f.align_values(&h_latents, f.spec.flow.euler_steps)).collect();
     let aligned = carried.remove(0);
     let (x_train, x_test) = (encoder::rows(&r_latents, d, &r.test, false), encoder::rows(&r_latents, d, &r.test, true));
     let (y_train, y_test) = (encoder::rows(&r.force, 3, &r.test, false), encoder::rows(&r.force, 3, &r.test, true));
