@@ -22,6 +22,7 @@ use std::path::{Path, PathBuf};
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 pub use config::EncoderConfig;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use tactalign_data::preprocess::{SignalConfig, Windows, process_episode};
 use tactalign_data::recording::{Dataset, Embodiment, Finger};
@@ -185,18 +186,21 @@ impl Encoder {
         &self.device
     }
 
-    /// Latents of post-processed windows, `(N, d)` row-major.
+    /// Latents of post-processed windows, `(N, d)` row-major: chunks of
+    /// [`ENCODE_BATCH`] windows, on every core. Each chunk is encoded on its
+    /// own, so the result does not depend on the number of cores. A single
+    /// chunk (the policy's real-time step) stays on the calling thread.
     pub fn encode_windows(&self, windows: &Windows) -> Vec<f32> {
-        let width = windows.frames * windows.per_finger;
-        let mut out = Vec::with_capacity(windows.len() * self.latent_dim());
-        for chunk in windows.values.chunks(ENCODE_BATCH * width.max(1)) {
-            let values = self.norm.apply(chunk);
-            let rows = values.len() / width.max(1);
-            let x = Tensor::<2>::from_data(TensorData::new(values, [rows, width]), &self.device);
-            let latent = self.model.online.forward(x).into_data();
-            out.extend(latent.iter::<f32>());
+        let width = (windows.frames * windows.per_finger).max(1);
+        let encode = |chunk: &[f32]| -> Vec<f32> {
+            let x = Tensor::<2>::from_data(TensorData::new(self.norm.apply(chunk), [chunk.len() / width, width]), &self.device);
+            self.model.online.forward(x).into_data().iter::<f32>().collect()
+        };
+        let chunk_len = ENCODE_BATCH * width;
+        if windows.values.len() <= chunk_len {
+            return encode(&windows.values);
         }
-        out
+        windows.values.par_chunks(chunk_len).map(encode).collect::<Vec<_>>().concat()
     }
 
     /// Latents of every fingertip at every frame of `dataset` (read from `path`).
@@ -230,5 +234,42 @@ impl Encoder {
             ("dataset".to_string(), path.display().to_string()),
         ]);
         Ok(Latents { dim: self.latent_dim(), values, index: windows.index, metadata })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use tactalign_data::recording::{DatasetSpec, SensorLayout};
+    use tactalign_data::preset::Preset;
+
+    use super::*;
+    use crate::norm::Standardizer;
+
+    #[test]
+    fn encoding_many_windows_at_once_equals_encoding_them_in_parts() {
+        // 2,500 glove windows: three chunks, encoded side by side where there are cores.
+        let embodiment = Embodiment::Human;
+        let data = DatasetSpec { embodiment, fps: embodiment.default_fps(), sensor: SensorLayout::glove(), action_names: Vec::new() };
+        let layout = layout_of(&data);
+        let (frames, channels) = (layout.frames, layout.taxels * 3);
+        let width = frames * channels;
+        let spec = EncoderSpec {
+            embodiment,
+            fingers: Finger::ALL.to_vec(),
+            layout,
+            signal: SignalConfig::default(),
+            datasets: Vec::new(),
+            encoder: EncoderConfig::preset(Preset::Tiny),
+        };
+        let norm = Standardizer { mean: vec![0.5; channels], std: vec![2.0; channels] };
+        let encoder = Encoder::init(spec, norm, &Device::flex());
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut windows = Windows::new(frames, channels);
+        windows.values = (0..2500 * width).map(|_| rng.random_range(-3.0f32..3.0)).collect();
+        let part = |values: &[f32]| encoder.encode_windows(&Windows { values: values.to_vec(), ..Windows::new(frames, channels) });
+        let (first, rest) = windows.values.split_at(ENCODE_BATCH * width);
+        assert_eq!(encoder.encode_windows(&windows), [part(first), part(rest)].concat());
     }
 }
