@@ -22,14 +22,8 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
-from safetensors.numpy import load_file
 
-
-def load(path: Path) -> dict:
-    try:
-        return load_file(path)
-    except FileNotFoundError:
-        raise SystemExit(f"{path}: not found (see this script's docstring for the align step)") from None
+from latent_file import load_latents
 
 
 def force_norms(dataset: Path, latents: dict) -> np.ndarray:
@@ -68,9 +62,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    human = load(args.run / "latents" / "alignment_human.safetensors")
-    robot = load(args.run / "latents" / "alignment_robot.safetensors")
-    aligned = load(args.aligned or args.run / "latents" / "alignment_aligned.safetensors")["latents"]
+    human = load_latents(args.run / "latents" / "alignment_human.safetensors")
+    robot = load_latents(args.run / "latents" / "alignment_robot.safetensors")
+    aligned = load_latents(args.aligned or args.run / "latents" / "alignment_aligned.safetensors")["latents"]
     if aligned.shape != human["latents"].shape:
         raise SystemExit(f"aligned latents {aligned.shape} do not match the glove latents {human['latents'].shape}")
     r = robot["latents"].astype(np.float64)

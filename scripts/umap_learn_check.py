@@ -24,17 +24,8 @@ from pathlib import Path
 import numpy as np
 import ot
 import umap
-from safetensors.numpy import load_file
 
-
-def latents(path: Path) -> np.ndarray:
-    """The `(N, d)` latents of a `tactalign encode` or `tactalign align` file."""
-    try:
-        return load_file(path)["latents"].astype(np.float64)
-    except KeyError:
-        raise SystemExit(f"{path}: no `latents` tensor") from None
-    except FileNotFoundError:
-        raise SystemExit(f"{path}: not found (see this script's docstring for the align step)") from None
+from latent_file import load_latents
 
 
 def emd(a: np.ndarray, b: np.ndarray) -> float:
@@ -52,9 +43,14 @@ def main() -> None:
     parser.add_argument("--init", default="spectral,pca", help="umap-learn inits, comma-separated (default spectral,pca)")
     args = parser.parse_args()
 
-    human = latents(args.run / "latents" / "alignment_human.safetensors")
-    robot = latents(args.run / "latents" / "alignment_robot.safetensors")
-    aligned = latents(args.aligned or args.run / "latents" / "alignment_aligned.safetensors")
+    human, robot, aligned = (
+        load_latents(path)["latents"].astype(np.float64)
+        for path in (
+            args.run / "latents" / "alignment_human.safetensors",
+            args.run / "latents" / "alignment_robot.safetensors",
+            args.aligned or args.run / "latents" / "alignment_aligned.safetensors",
+        )
+    )
     if aligned.shape != human.shape:
         raise SystemExit(f"aligned latents {aligned.shape} do not match the glove latents {human.shape}")
     mean, std = robot.mean(0), np.maximum(robot.std(0), 1e-6)

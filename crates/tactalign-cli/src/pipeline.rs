@@ -286,6 +286,11 @@ enum State {
 /// `tactalign` process printing into its log, and each once the jobs it
 /// depends on (`deps`) have ended; shows each log when its job ends. Returns
 /// each job's command and time in seconds.
+///
+/// A job's own threads (rayon's, where a stage works on every core) get the
+/// cores of the slots no other job takes when it starts (`RAYON_NUM_THREADS`,
+/// unless set already): so a stage run beside another keeps to its share and
+/// leaves the other its cores, and the last stage has them all.
 fn run_side_by_side(
     w: &mut impl Write,
     jobs: &[Option<Job>],
@@ -296,6 +301,8 @@ fn run_side_by_side(
     let mut state: Vec<State> = jobs.iter().map(|j| if j.is_some() { State::Waiting } else { State::Ended }).collect();
     let (mut times, mut failed) = (Vec::new(), Vec::new());
     let (sender, ended) = std::sync::mpsc::channel();
+    let cores = std::thread::available_parallelism().map_or(1, usize::from);
+    let share_cores = std::env::var_os("RAYON_NUM_THREADS").is_none();
     let mut running = 0;
     loop {
         while running < slots && failed.is_empty() {
@@ -305,11 +312,17 @@ fn run_side_by_side(
             let Some((j, job)) = next else { break };
             writeln!(w, "[{}] tactalign {} (log: {})", job.label, job.args.join(" "), job.log.display())?;
             w.flush()?;
+            let others = running + (0..jobs.len()).filter(|&i| i != j && jobs[i].is_some() && ready(i)).count();
+            let threads = thread_share(cores, slots, others);
             let (exe, args, log, sender) = (exe.clone(), job.args.clone(), job.log.clone(), sender.clone());
             std::thread::spawn(move || {
                 let started = Instant::now();
+                let mut command = Command::new(&exe);
+                if share_cores {
+                    command.env("RAYON_NUM_THREADS", threads.to_string());
+                }
                 let status = File::create(&log)
-                    .and_then(|log| Command::new(&exe).args(&args).stdout(log.try_clone()?).stderr(log).status());
+                    .and_then(|log| command.args(&args).stdout(log.try_clone()?).stderr(log).status());
                 // The pipeline waits for every job it started, so it is still listening.
                 let _ = sender.send((j, status.map(|status| (status, started.elapsed().as_secs_f64()))));
             });
@@ -336,6 +349,13 @@ fn run_side_by_side(
     }
     anyhow::ensure!(failed.is_empty(), "{} failed; fix it and rerun: finished stages are kept", failed.join(", "));
     Ok(times)
+}
+
+/// The threads of a job started while `others` jobs run or are ready to: the
+/// cores of the slots they leave it (at least one).
+fn thread_share(cores: usize, slots: usize, others: usize) -> usize {
+    let free = slots - others.min(slots - 1);
+    (cores * free / slots).max(1)
 }
 
 /// Runs every stage that is not done yet; prints each stage's time.
@@ -445,6 +465,18 @@ mod tests {
         let mut names: Vec<&str> = found.map(|(_, d)| d.iter().map(String::as_str).collect()).unwrap_or_default();
         names.sort_unstable();
         names
+    }
+
+    #[test]
+    fn a_stage_gets_the_cores_the_others_leave_it() {
+        // Two cores, two slots: alone it has both, beside another one.
+        assert_eq!(thread_share(2, 2, 0), 2);
+        assert_eq!(thread_share(2, 2, 1), 1);
+        // Sixteen cores, two slots: half each, however many wait.
+        assert_eq!(thread_share(16, 2, 1), 8);
+        assert_eq!(thread_share(16, 2, 5), 8);
+        // More slots than cores: still one thread.
+        assert_eq!(thread_share(2, 4, 3), 1);
     }
 
     #[test]

@@ -578,7 +578,7 @@ impl WithSimd for Scan<'_, '_> {
                 for r in (class..n_runs).step_by(STRIDE) {
                     let run = &index.runs[r * ROWS * lanes..][..ROWS * lanes];
                     let acc = distances(simd, run, lanes, &block.scaled, &block.norms);
-                    for (i, d) in acc.iter().take(q).enumerate().take(block.queries.len()) {
+                    for (i, d) in acc.iter().take(block.queries.len()).enumerate() {
                         let euclidean = simd.splat_f32s(block.limits[i][0]);
                         let near = simd.or_m32s(
                             simd.less_than_or_equal_f32s(d[0], euclidean),

@@ -13,10 +13,9 @@ use std::time::Instant;
 
 use burn::tensor::Device;
 use tactalign_data::Preset;
-use tactalign_data::preprocess::{SignalConfig, Windows};
+use tactalign_data::preprocess::Windows;
 use tactalign_data::recording::{DatasetSpec, Embodiment, Finger, SensorLayout};
 use tactalign_models::align::flow::{Flow, FlowConfig, FlowSpec};
-use tactalign_models::encoder::data::layout_of;
 use tactalign_models::encoder::{Encoder, EncoderConfig, EncoderSpec};
 use tactalign_models::norm::Standardizer;
 use tactalign_models::policy::runner::PolicyRunner;
@@ -35,17 +34,9 @@ fn identity(width: usize) -> Standardizer {
 }
 
 fn encoder(embodiment: Embodiment, sensor: SensorLayout, device: &Device) -> Encoder {
-    let spec = DatasetSpec { embodiment, fps: embodiment.default_fps(), sensor, action_names: Vec::new() };
-    let layout = layout_of(&spec);
-    let channels = layout.taxels * 3;
-    let spec = EncoderSpec {
-        embodiment,
-        fingers: Finger::ALL.to_vec(),
-        layout,
-        signal: SignalConfig::default(),
-        datasets: Vec::new(),
-        encoder: EncoderConfig::preset(Preset::Default),
-    };
+    let data = DatasetSpec { embodiment, fps: embodiment.default_fps(), sensor, action_names: Vec::new() };
+    let spec = EncoderSpec::untrained(&data, EncoderConfig::preset(Preset::Default));
+    let channels = spec.layout.taxels * 3;
     Encoder::init(spec, identity(channels), device)
 }
 

@@ -25,7 +25,7 @@ pub use config::EncoderConfig;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use tactalign_data::preprocess::{SignalConfig, Windows, process_episode};
-use tactalign_data::recording::{Dataset, Embodiment, Finger};
+use tactalign_data::recording::{Dataset, DatasetSpec, Embodiment, Finger};
 
 use crate::checkpoint::{self, Artifacts, CONFIG_FILE, WEIGHTS_FILE};
 use crate::encoder::data::{
@@ -59,6 +59,21 @@ pub struct EncoderSpec {
     pub datasets: Vec<PathBuf>,
     /// Model and training config.
     pub encoder: EncoderConfig,
+}
+
+impl EncoderSpec {
+    /// An untrained encoder's spec for recordings like `data` (benchmarks and
+    /// tests).
+    pub fn untrained(data: &DatasetSpec, encoder: EncoderConfig) -> Self {
+        Self {
+            embodiment: data.embodiment,
+            fingers: data.sensor.fingers.clone(),
+            layout: layout_of(data),
+            signal: SignalConfig::default(),
+            datasets: Vec::new(),
+            encoder,
+        }
+    }
 }
 
 /// Trains the encoder of the embodiment recorded in `datasets` (play and
@@ -187,13 +202,16 @@ impl Encoder {
     }
 
     /// Latents of post-processed windows, `(N, d)` row-major: chunks of
-    /// [`ENCODE_BATCH`] windows, on every core. Each chunk is encoded on its
+    /// 1,024 windows, on every core. Each chunk is encoded on its
     /// own, so the result does not depend on the number of cores. A single
     /// chunk (the policy's real-time step) stays on the calling thread.
     pub fn encode_windows(&self, windows: &Windows) -> Vec<f32> {
         let width = (windows.frames * windows.per_finger).max(1);
         let encode = |chunk: &[f32]| -> Vec<f32> {
-            let x = Tensor::<2>::from_data(TensorData::new(self.norm.apply(chunk), [chunk.len() / width, width]), &self.device);
+            let x = Tensor::<2>::from_data(
+                TensorData::new(self.norm.apply(chunk), [chunk.len() / width, width]),
+                &self.device,
+            );
             self.model.online.forward(x).into_data().iter::<f32>().collect()
         };
         let chunk_len = ENCODE_BATCH * width;
@@ -241,8 +259,8 @@ impl Encoder {
 mod tests {
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-    use tactalign_data::recording::{DatasetSpec, SensorLayout};
     use tactalign_data::preset::Preset;
+    use tactalign_data::recording::SensorLayout;
 
     use super::*;
     use crate::norm::Standardizer;
@@ -251,24 +269,23 @@ mod tests {
     fn encoding_many_windows_at_once_equals_encoding_them_in_parts() {
         // 2,500 glove windows: three chunks, encoded side by side where there are cores.
         let embodiment = Embodiment::Human;
-        let data = DatasetSpec { embodiment, fps: embodiment.default_fps(), sensor: SensorLayout::glove(), action_names: Vec::new() };
-        let layout = layout_of(&data);
-        let (frames, channels) = (layout.frames, layout.taxels * 3);
-        let width = frames * channels;
-        let spec = EncoderSpec {
+        let data = DatasetSpec {
             embodiment,
-            fingers: Finger::ALL.to_vec(),
-            layout,
-            signal: SignalConfig::default(),
-            datasets: Vec::new(),
-            encoder: EncoderConfig::preset(Preset::Tiny),
+            fps: embodiment.default_fps(),
+            sensor: SensorLayout::glove(),
+            action_names: Vec::new(),
         };
+        let spec = EncoderSpec::untrained(&data, EncoderConfig::preset(Preset::Tiny));
+        let (frames, channels) = (spec.layout.frames, spec.layout.taxels * 3);
+        let width = frames * channels;
         let norm = Standardizer { mean: vec![0.5; channels], std: vec![2.0; channels] };
         let encoder = Encoder::init(spec, norm, &Device::flex());
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let mut windows = Windows::new(frames, channels);
         windows.values = (0..2500 * width).map(|_| rng.random_range(-3.0f32..3.0)).collect();
-        let part = |values: &[f32]| encoder.encode_windows(&Windows { values: values.to_vec(), ..Windows::new(frames, channels) });
+        let part = |values: &[f32]| {
+            encoder.encode_windows(&Windows { values: values.to_vec(), ..Windows::new(frames, channels) })
+        };
         let (first, rest) = windows.values.split_at(ENCODE_BATCH * width);
         assert_eq!(encoder.encode_windows(&windows), [part(first), part(rest)].concat());
     }
