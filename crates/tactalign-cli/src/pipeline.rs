@@ -312,7 +312,7 @@ fn run_side_by_side(
             let Some((j, job)) = next else { break };
             writeln!(w, "[{}] tactalign {} (log: {})", job.label, job.args.join(" "), job.log.display())?;
             w.flush()?;
-            let others = running + (0..jobs.len()).filter(|&i| i != j && jobs[i].is_some() && ready(i)).count();
+            let others = running + (0..jobs.len()).filter(|&i| i != j && ready(i)).count();
             let threads = thread_share(cores, slots, others);
             let (exe, args, log, sender) = (exe.clone(), job.args.clone(), job.log.clone(), sender.clone());
             std::thread::spawn(move || {

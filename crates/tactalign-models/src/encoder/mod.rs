@@ -201,10 +201,10 @@ impl Encoder {
         &self.device
     }
 
-    /// Latents of post-processed windows, `(N, d)` row-major: chunks of
-    /// 1,024 windows, on every core. Each chunk is encoded on its
-    /// own, so the result does not depend on the number of cores. A single
-    /// chunk (the policy's real-time step) stays on the calling thread.
+    /// Latents of post-processed windows, `(N, d)` row-major, in chunks of
+    /// `ENCODE_BATCH` windows on every core. Each chunk is encoded on its own,
+    /// so the result does not depend on the number of cores. A single chunk
+    /// (the policy's real-time step) stays on the calling thread.
     pub fn encode_windows(&self, windows: &Windows) -> Vec<f32> {
         let width = (windows.frames * windows.per_finger).max(1);
         let encode = |chunk: &[f32]| -> Vec<f32> {
