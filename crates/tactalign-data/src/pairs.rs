@@ -19,30 +19,40 @@
 //! pose is known everywhere take part. A pair joins the latents of
 //! `(episode, frame i, fingertip k)` on each side.
 //!
-//! Search: an exact scan of each group's robot transitions. `S` is a sum of
-//! four Euclidean norms, so `S >= |f^h - f^r|` over all 18 features `f = (p,
-//! lambda dp, o, lambda do)` (a sum of the norms of four blocks is at least the
-//! norm of their concatenation): a robot transition with `S <= b` lies within
-//! Euclidean distance `b` of the query. Each query keeps its `N` best
-//! transitions by `S` so far and the bound `b` they give (`delta` until it has
-//! `N`); a transition is a candidate only if it passes two screens against `b`,
-//! the Euclidean distance and the sum of the four terms' distances, and only
-//! candidates have `S` computed (in `f64`, from the features as given). Neither
-//! screen can reject a transition with `S <= b`, so the search never misses a
-//! true neighbour, ties included. The scan visits every eighth run of
-//! transitions first, so that the bound is tight early.
+//! Search: exact, in a tree of boxes over each group's robot transitions. `S`
+//! is a sum of four Euclidean norms, so `S >= |f^h - f^r|` over all 18
+//! features `f = (p, lambda dp, o, lambda do)` (a sum of the norms of four
+//! blocks is at least the norm of their concatenation), and for a robot
+//! transition inside an axis-aligned box, `S` is at least the sum of the four
+//! terms' distances from the query to the box. The robot transitions are
+//! ordered as a k-d tree's leaves (split at the middle of the widest axis) and
+//! cut into runs of consecutive transitions; each run has a box, and every
+//! `lanes` consecutive boxes have a box around them, up to one root. Each query
+//! keeps its `N` best transitions by `S` so far and the bound `b` they give
+//! (`delta` until it has `N`). The queries descend the tree in blocks, nearest
+//! box first, and a block skips a box whose bound exceeds each of its queries'
+//! `b`; in a run it reaches, a transition is a candidate only if it passes two
+//! screens against `b`, the Euclidean distance and the sum of the four terms'
+//! distances, and only candidates have `S` computed (in `f64`, from the
+//! features as given). None of these tests can reject a transition with `S <=
+//! b`, so the search never misses a true neighbour, ties included.
 //!
-//! The screens run in `f32` on features centred on the group's mean, eight
+//! The tests run in `f32` on features centred on the group's mean, eight
 //! queries (six with AVX2's fewer registers) against a run of robot
-//! transitions (two SIMD vectors) at a time in registers (`pulp`, dispatched
-//! at run time: AVX-512 where present), and are widened by a bound on their
-//! rounding error (`Screen`).
+//! transitions or a node's boxes (two SIMD vectors) at a time in registers
+//! (`pulp`, dispatched at run time: AVX-512 where present), and are widened by
+//! a bound on their rounding error (`Screen`). The queries of a block are
+//! neighbours too: each group's queries are put in k-d order first, and the
+//! blocks of a parallel task descend together, so that a node's boxes and a
+//! run's rows are read from memory once for all of them.
 //!
-//! Why not a k-d tree: at 100 fps most frame-to-frame motions are below the pose
-//! noise, so their directions are noise, and a group's features spread over
-//! about ten dimensions. A k-d tree of 25,000 such transitions visits most of
-//! its leaves for every query (README "Pair search": kiddo took 66.6 s on the
-//! benchmark this scan does in about 10 s).
+//! Why not kiddo's k-d tree: at 100 fps most frame-to-frame motions are below
+//! the pose noise, so their directions are noise, and a group's features
+//! spread over about ten dimensions. A Euclidean radius query over 25,000 such
+//! transitions visits most of the tree's leaves (README "Pair search": kiddo
+//! took 66.6 s on the benchmark). The boxes here bound `S` itself, term by
+//! term, which prunes more than the Euclidean ball that holds `S <= b`; on the
+//! 10^6 benchmark a query block screens about a quarter of its group's runs.
 
 use std::collections::BTreeMap;
 use std::num::NonZero;
@@ -232,13 +242,31 @@ fn features(t: &Transition) -> [f64; 18] {
 /// do`, is the rest).
 const NORMED: [std::ops::Range<usize>; 4] = [0..18, 0..3, 3..6, 6..12];
 
+/// The features of each term of `S`, in the order of `features`.
+const TERMS: [std::ops::Range<usize>; 4] = [0..3, 3..6, 6..12, 12..18];
+
 /// Rows of a run: the squared norms over `NORMED`, then the 18 features.
 const NORM_ROWS: usize = NORMED.len();
 const ROWS: usize = NORM_ROWS + 18;
 
-/// Queries per parallel task (a multiple of AVX-512's block; with a smaller
-/// block the last one of a task is partly empty).
-const QUERIES_PER_TASK: usize = 64;
+/// Rows of a node of the tree: its children's boxes, their lower corners (18
+/// rows) then their upper corners (18 rows), a child per lane.
+const BOX_ROWS: usize = 36;
+
+/// A box that holds nothing: its bound is infinite.
+const EMPTY_BOX: [f32; BOX_ROWS] = {
+    let mut b = [f32::INFINITY; BOX_ROWS];
+    let mut a = 18;
+    while a < BOX_ROWS {
+        b[a] = f32::NEG_INFINITY;
+        a += 1;
+    }
+    b
+};
+
+/// Queries per parallel task: a multiple of both query blocks, so that every
+/// block of a task is one leaf of the queries' k-d order.
+const QUERIES_PER_TASK: usize = 48;
 
 /// The most queries screened together against each run of robot transitions
 /// (with AVX-512's 32 vector registers).
@@ -257,10 +285,6 @@ fn block_len<S: Simd>() -> usize {
     if S::F32_LANES >= 16 { QUERY_BLOCK } else { QUERY_BLOCK_16_REGISTERS }
 }
 
-/// Runs of robot transitions a query's bound is first tightened on: the scan
-/// visits every `STRIDE`-th run, then the next, and so on.
-const STRIDE: usize = 8;
-
 /// Unit roundoff of `f32`.
 const U: f64 = f32::EPSILON as f64 / 2.0;
 
@@ -273,72 +297,153 @@ fn centred(f: &[f64; 18], centre: &[f64; 18]) -> ([f32; NORM_ROWS], [f32; 18], f
     (norms, c, radius)
 }
 
-/// The robot transitions of one group laid out for the scan: runs of `lanes`
-/// transitions (two SIMD vectors), each run holding `ROWS` rows of `lanes`
-/// values in `f32`: their squared norms over `NORMED`, then their centred
-/// features.
+/// `ids` (indices into `points`) in the order of a k-d tree's leaves of `leaf`
+/// points: split along the axis of widest range at the multiple of `leaf`
+/// nearest above the middle, then each half alike (on every core). Consecutive
+/// `leaf`s of the result (all full but the last) lie close together. Points
+/// with a non-finite feature go last.
+fn kd_order(points: &[[f64; 18]], ids: Vec<usize>, leaf: usize) -> Vec<usize> {
+    fn split(points: &[[f64; 18]], ids: &mut [usize], leaf: usize) {
+        if ids.len() <= leaf {
+            return;
+        }
+        let (mut lo, mut hi) = ([f64::INFINITY; 18], [f64::NEG_INFINITY; 18]);
+        for &i in ids.iter() {
+            for a in 0..18 {
+                lo[a] = lo[a].min(points[i][a]);
+                hi[a] = hi[a].max(points[i][a]);
+            }
+        }
+        let axis = (0..18).map(|a| (hi[a] - lo[a], a)).max_by(|x, y| x.0.total_cmp(&y.0)).map_or(0, |(_, a)| a);
+        // Above half and below the length, since the length exceeds `leaf`.
+        let middle = (ids.len() / 2).div_ceil(leaf) * leaf;
+        ids.select_nth_unstable_by(middle, |&i, &j| points[i][axis].total_cmp(&points[j][axis]));
+        let parallel = ids.len() > 4096;
+        let (low, high) = ids.split_at_mut(middle);
+        if parallel {
+            rayon::join(|| split(points, low, leaf), || split(points, high, leaf));
+        } else {
+            split(points, low, leaf);
+            split(points, high, leaf);
+        }
+    }
+    let (mut finite, rest): (Vec<usize>, Vec<usize>) =
+        ids.into_iter().partition(|&i| points[i].iter().all(|v| v.is_finite()));
+    split(points, &mut finite, leaf.max(1));
+    finite.extend(rest);
+    finite
+}
+
+/// The robot transitions of one group laid out for the search: runs of `lanes`
+/// transitions (two SIMD vectors) in k-d order, each run holding `ROWS` rows of
+/// `lanes` values in `f32` (their squared norms over `NORMED`, then their
+/// centred features), and the tree of boxes over the runs.
 struct GroupIndex<'a> {
     robot: &'a [Transition],
     /// The robot features' mean, subtracted from both sides.
     centre: [f64; 18],
-    /// Transitions per run.
+    /// Transitions per run, and children per node of the tree.
     lanes: usize,
+    /// The robot transition in each lane of the runs, run after run; the
+    /// transitions with a non-finite feature (never paired) are left out.
+    order: Vec<usize>,
     /// `(runs, ROWS, lanes)`; padding lanes have infinite norms.
     runs: Vec<f32>,
+    /// The tree: `nodes[k]` is level `k + 1`, `(nodes, BOX_ROWS, lanes)`, a
+    /// node's lanes the boxes of its children on level `k` (level 0: the runs).
+    /// The last level has one node, the root; none when there is one run.
+    nodes: Vec<Vec<f32>>,
     /// The largest centred robot feature norm.
     robot_radius: f64,
 }
 
-/// Transitions per run of the instruction set `pulp` dispatches to here.
-struct RunWidth;
+/// The widths of the instruction set `pulp` dispatches to here: transitions per
+/// run, and queries per block.
+struct Widths;
 
-impl WithSimd for RunWidth {
-    type Output = usize;
+impl WithSimd for Widths {
+    type Output = (usize, usize);
 
     #[inline(always)]
-    fn with_simd<S: Simd>(self, _: S) -> usize {
-        2 * S::F32_LANES
+    fn with_simd<S: Simd>(self, _: S) -> (usize, usize) {
+        (2 * S::F32_LANES, block_len::<S>())
     }
 }
 
 impl<'a> GroupIndex<'a> {
-    /// The index of `robot` (non-empty), laid out for the instruction set
-    /// `pulp` dispatches to.
+    /// The index of `robot`, laid out for the instruction set `pulp`
+    /// dispatches to.
     fn new(robot: &'a [Transition]) -> Self {
-        Self::with_lanes(robot, pulp::Arch::new().dispatch(RunWidth))
+        Self::with_lanes(robot, pulp::Arch::new().dispatch(Widths).0)
     }
 
     /// The index of `robot` in runs of `lanes` transitions.
     fn with_lanes(robot: &'a [Transition], lanes: usize) -> Self {
         let features: Vec<[f64; 18]> = robot.iter().map(features).collect();
         // Transitions with a non-finite feature have a non-finite `S` and are
-        // never paired; they keep infinite norms here and never pass a screen.
-        let finite = |f: &&[f64; 18]| f.iter().all(|v| v.is_finite());
+        // never paired.
+        let finite: Vec<usize> = (0..robot.len()).filter(|&j| features[j].iter().all(|v| v.is_finite())).collect();
         let mut centre = [0.0; 18];
-        for f in features.iter().filter(finite) {
-            centre.iter_mut().zip(f).for_each(|(c, v)| *c += v);
+        for &j in &finite {
+            centre.iter_mut().zip(&features[j]).for_each(|(c, v)| *c += v);
         }
-        centre.iter_mut().for_each(|c| *c /= features.iter().filter(finite).count().max(1) as f64);
-        let mut runs = vec![0.0; robot.len().div_ceil(lanes) * ROWS * lanes];
-        for run in runs.chunks_exact_mut(ROWS * lanes) {
-            run[..NORM_ROWS * lanes].fill(f32::INFINITY);
-        }
+        centre.iter_mut().for_each(|c| *c /= finite.len().max(1) as f64);
+        let order = kd_order(&features, finite, lanes);
+        let mut runs = vec![0.0; order.len().div_ceil(lanes) * ROWS * lanes];
+        let mut boxes = vec![EMPTY_BOX; order.len().div_ceil(lanes)];
         let mut robot_radius: f64 = 0.0;
-        for (j, f) in features.iter().enumerate().filter(|(_, f)| finite(f)) {
-            let run = &mut runs[j / lanes * ROWS * lanes..][..ROWS * lanes];
-            let (norms, values, radius) = centred(f, &centre);
-            for (row, v) in norms.into_iter().chain(values).enumerate() {
-                run[row * lanes + j % lanes] = v;
+        for ((run, bounds), ids) in runs.chunks_exact_mut(ROWS * lanes).zip(&mut boxes).zip(order.chunks(lanes)) {
+            run[..NORM_ROWS * lanes].fill(f32::INFINITY);
+            for (lane, &j) in ids.iter().enumerate() {
+                let (norms, values, radius) = centred(&features[j], &centre);
+                for (row, v) in norms.into_iter().chain(values).enumerate() {
+                    run[row * lanes + lane] = v;
+                }
+                for (a, &v) in values.iter().enumerate() {
+                    bounds[a] = bounds[a].min(v);
+                    bounds[18 + a] = bounds[18 + a].max(v);
+                }
+                robot_radius = robot_radius.max(radius);
             }
-            robot_radius = robot_radius.max(radius);
         }
-        Self { robot, centre, lanes, runs, robot_radius }
+        let mut nodes = Vec::new();
+        while boxes.len() > 1 {
+            let mut level = vec![0.0; boxes.len().div_ceil(lanes) * BOX_ROWS * lanes];
+            let mut parents = vec![EMPTY_BOX; boxes.len().div_ceil(lanes)];
+            for ((node, parent), children) in
+                level.chunks_exact_mut(BOX_ROWS * lanes).zip(&mut parents).zip(boxes.chunks(lanes))
+            {
+                for (row, corner) in node.chunks_exact_mut(lanes).enumerate() {
+                    corner.fill(EMPTY_BOX[row]);
+                }
+                for (lane, child) in children.iter().enumerate() {
+                    for (row, &v) in child.iter().enumerate() {
+                        node[row * lanes + lane] = v;
+                        parent[row] = if row < 18 { parent[row].min(v) } else { parent[row].max(v) };
+                    }
+                }
+            }
+            nodes.push(level);
+            boxes = parents;
+        }
+        Self { robot, centre, lanes, order, runs, nodes, robot_radius }
     }
 
     /// For each of `queries`, the `n` robot transitions nearest under `S` with
-    /// `S < delta`, nearest first (ties by index).
+    /// `S < delta`, nearest first (ties by index); on every core.
     fn nearest(&self, queries: &[Transition], n: usize, delta: f64) -> Vec<Vec<(f64, usize)>> {
-        pulp::Arch::new().dispatch(Scan { index: self, queries, n, delta })
+        let block = pulp::Arch::new().dispatch(Widths).1;
+        let order = kd_order(&queries.iter().map(features).collect::<Vec<_>>(), (0..queries.len()).collect(), block);
+        let ordered: Vec<Transition> = order.iter().map(|&i| queries[i]).collect();
+        let found: Vec<Vec<(f64, usize)>> = ordered
+            .par_chunks(QUERIES_PER_TASK)
+            .flat_map_iter(|task| pulp::Arch::new().dispatch(Scan { index: self, queries: task, n, delta }))
+            .collect();
+        let mut out = vec![Vec::new(); queries.len()];
+        for (&i, best) in order.iter().zip(found) {
+            out[i] = best;
+        }
+        out
     }
 }
 
@@ -363,6 +468,13 @@ impl<'a> GroupIndex<'a> {
 /// `E` the Euclidean limit, for its three roundings). Each limit is widened by
 /// a few `u` for the rounding of the test itself and rounded up to `f32`, so
 /// the screens only let more transitions through, never fewer.
+///
+/// A box holds the rounded features of its transitions, so one that holds a
+/// transition with `S <= b` has its four terms' distances from the rounded
+/// query summing to at most `T` too. The computed sum (a rounded difference
+/// per axis, at most six squares per term, four roots, three additions) is
+/// within `16 u` of that, relatively: a box is skipped only above `T (1 + 32
+/// u)`.
 struct Screen {
     /// `2 u M`.
     feature_slack: f64,
@@ -378,17 +490,48 @@ impl Screen {
         Self { feature_slack: 2.0 * U * m, product_slack: 64.0 * U * m * m }
     }
 
-    /// The limits for a bound `b`: on `D~`, on the terms' root sum, and the
+    /// The limits for a bound `b`: on `D~`, on the terms' root sum, the
     /// amounts taken off the first three terms' `D~_k` and off the last's
-    /// before their roots.
-    fn limits(&self, b: f64) -> [f32; 4] {
+    /// before their roots, and on a box's bound.
+    fn limits(&self, b: f64) -> Limits {
         let t = b + self.feature_slack;
         let euclidean = (t * t + self.product_slack) * (1.0 + 4.0 * U);
-        let roots = t * (1.0 + 8.0 * U);
         let rest = 5.0 * self.product_slack + 4.0 * U * euclidean;
         let up = |x: f64| (x as f32).next_up();
-        [up(euclidean), up(roots), up(self.product_slack), up(rest)]
+        Limits {
+            euclidean: up(euclidean),
+            roots: up(t * (1.0 + 8.0 * U)),
+            slack: up(self.product_slack),
+            slack_rest: up(rest),
+            boxes: up(t * (1.0 + 32.0 * U)),
+        }
     }
+}
+
+/// `Screen::limits` for one bound, in `f32`.
+#[derive(Debug, Clone, Copy)]
+struct Limits {
+    /// On `D~`.
+    euclidean: f32,
+    /// On the terms' root sum.
+    roots: f32,
+    /// Taken off each of the first three terms' `D~_k` before its root.
+    slack: f32,
+    /// Taken off the last term's `D~_k`.
+    slack_rest: f32,
+    /// On a box's bound.
+    boxes: f32,
+}
+
+impl Limits {
+    /// Limits nothing passes: for a query with a non-finite feature.
+    const NONE: Self = Self {
+        euclidean: f32::NEG_INFINITY,
+        roots: f32::NEG_INFINITY,
+        slack: 0.0,
+        slack_rest: 0.0,
+        boxes: f32::NEG_INFINITY,
+    };
 }
 
 /// `|q_i|^2 + |r|^2 - 2 q_i . r` of each query `i` of a block (`scaled` its
@@ -466,11 +609,40 @@ fn lane_bits<S: Simd>(mask: S::m32s) -> u32 {
     match bytes.len() {
         1 => u32::from(bytes[0]),
         2 => u32::from(u16::from_le_bytes([bytes[0], bytes[1]])),
-        _ => bytes.chunks_exact(4).enumerate().fold(0, |bits, (l, lane)| bits | u32::from(lane[0] != 0) << l),
+        // Each lane's top bit, shifted to its place: written over whole
+        // lanes, this compiles to a few vector instructions.
+        _ => pulp::bytemuck::cast_slice::<S::m32s, u32>(std::slice::from_ref(&mask))
+            .iter()
+            .enumerate()
+            .fold(0, |bits, (l, lane)| bits | (lane >> 31) << l),
     }
 }
 
-/// One group's scan over blocks of queries (see the module docs).
+/// The sum over the four terms of the distance from a query (centred features
+/// `q`) to each box of a node (two vectors of lanes): at most `S` for every
+/// transition inside the box.
+#[inline(always)]
+fn box_bounds<S: Simd>(simd: S, node: &[f32], lanes: usize, q: &[f32; 18]) -> [S::f32s; 2] {
+    let zero = simd.splat_f32s(0.0);
+    let mut sum = [zero; 2];
+    for axes in TERMS {
+        let mut squares = [zero; 2];
+        for a in axes {
+            let x = simd.splat_f32s(q[a]);
+            let (lo, hi) = (row::<S>(node, lanes, a), row::<S>(node, lanes, 18 + a));
+            for v in 0..2 {
+                let gap = simd.max_f32s(simd.max_f32s(simd.sub_f32s(lo[v], x), simd.sub_f32s(x, hi[v])), zero);
+                squares[v] = simd.mul_add_e_f32s(gap, gap, squares[v]);
+            }
+        }
+        for v in 0..2 {
+            sum[v] = simd.add_f32s(sum[v], simd.sqrt_f32s(squares[v]));
+        }
+    }
+    sum
+}
+
+/// One group's search for blocks of queries (see the module docs).
 struct Scan<'a, 'b> {
     index: &'b GroupIndex<'a>,
     queries: &'b [Transition],
@@ -478,9 +650,11 @@ struct Scan<'a, 'b> {
     delta: f64,
 }
 
-/// A block of up to `block_len` queries as the scan holds them.
+/// A block of up to `block_len` queries as the search holds them.
 struct Block<'q> {
     queries: &'q [Transition],
+    /// Centred features per query.
+    values: [[f32; 18]; QUERY_BLOCK],
     /// `-2 q` per query (exact in `f32` once `q` is).
     scaled: [[f32; 18]; QUERY_BLOCK],
     /// Squared norms per query, as in a run's first rows; unused slots have
@@ -488,24 +662,39 @@ struct Block<'q> {
     norms: [[f32; NORM_ROWS]; QUERY_BLOCK],
     screens: Vec<Screen>,
     /// `Screen::limits` of each query's bound so far.
-    limits: Vec<[f32; 4]>,
+    limits: Vec<Limits>,
+    /// Their limits on a box's bound; unused slots admit nothing.
+    box_limits: [f32; QUERY_BLOCK],
     /// The `n` best so far per query, by `(S, index)`.
     best: Vec<Vec<(f64, usize)>>,
 }
 
 impl<'q> Block<'q> {
     fn new(queries: &'q [Transition], index: &GroupIndex, n: usize, delta: f64) -> Self {
+        let mut values = [[0.0f32; 18]; QUERY_BLOCK];
         let mut scaled = [[0.0f32; 18]; QUERY_BLOCK];
         let mut norms = [[f32::INFINITY; NORM_ROWS]; QUERY_BLOCK];
         let mut screens = Vec::with_capacity(queries.len());
+        let mut limits = Vec::with_capacity(queries.len());
         for (i, q) in queries.iter().enumerate() {
-            let (part_norms, values, radius) = centred(&features(q), &index.centre);
-            scaled[i] = values.map(|v| -2.0 * v);
+            let f = features(q);
+            let (part_norms, centred_values, radius) = centred(&f, &index.centre);
+            values[i] = centred_values;
+            scaled[i] = centred_values.map(|v| -2.0 * v);
             norms[i] = part_norms;
             screens.push(Screen::new(radius, index.robot_radius));
+            // A non-finite feature makes `S` non-finite: such a query is never paired.
+            let finite = f.iter().all(|v| v.is_finite());
+            limits.push(if finite { screens[i].limits(delta) } else { Limits::NONE });
         }
-        let limits = screens.iter().map(|s| s.limits(delta)).collect();
-        Self { queries, scaled, norms, screens, limits, best: vec![Vec::with_capacity(n + 1); queries.len()] }
+        let box_limits = std::array::from_fn(|i| limits.get(i).map_or(f32::NEG_INFINITY, |l: &Limits| l.boxes));
+        let best = vec![Vec::with_capacity(n + 1); queries.len()];
+        Self { queries, values, scaled, norms, screens, limits, box_limits, best }
+    }
+
+    /// Whether a query's bound so far admits its bound on `S` in a node.
+    fn needs(&self, bounds: &[f32; QUERY_BLOCK]) -> bool {
+        bounds.iter().zip(&self.box_limits).fold(false, |any, (b, l)| any | (b <= l))
     }
 
     /// Query `i`'s candidate `j` at similarity `s`, kept if among the `n` best.
@@ -517,6 +706,51 @@ impl<'q> Block<'q> {
             kept.truncate(n);
             if kept.len() == n {
                 self.limits[i] = self.screens[i].limits(kept[n - 1].0);
+                self.box_limits[i] = self.limits[i].boxes;
+            }
+        }
+    }
+
+    /// Each query's bounds on `S` in the children of a node (`boxes`), and
+    /// their smallest that the query's bound admits, infinite where none
+    /// does (and past the node's last child, whose empty box has an infinite
+    /// bound).
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)]
+    fn child_bounds<S: Simd>(
+        &self,
+        simd: S,
+        boxes: &[f32],
+        lanes: usize,
+    ) -> ([[S::f32s; 2]; QUERY_BLOCK], [S::f32s; 2]) {
+        let infinite = simd.splat_f32s(f32::INFINITY);
+        let mut lower = [[infinite; 2]; QUERY_BLOCK];
+        let mut nearest = [infinite; 2];
+        for i in 0..self.queries.len() {
+            let limit = simd.splat_f32s(self.box_limits[i]);
+            lower[i] = box_bounds(simd, boxes, lanes, &self.values[i]);
+            for (v, &b) in lower[i].iter().enumerate() {
+                let admitted = simd.less_than_or_equal_f32s(b, limit);
+                nearest[v] = simd.select_f32s(admitted, simd.min_f32s(nearest[v], b), nearest[v]);
+            }
+        }
+        (lower, nearest)
+    }
+
+    /// Screens run `r` against every query of the block.
+    #[inline(always)]
+    fn scan<S: Simd>(&mut self, simd: S, index: &GroupIndex, r: usize, n: usize, delta: f64) {
+        let lanes = index.lanes;
+        let run = &index.runs[r * ROWS * lanes..][..ROWS * lanes];
+        let acc = distances(simd, run, lanes, &self.scaled, &self.norms);
+        for (i, d) in acc.iter().take(self.queries.len()).enumerate() {
+            let euclidean = simd.splat_f32s(self.limits[i].euclidean);
+            let near = simd
+                .or_m32s(simd.less_than_or_equal_f32s(d[0], euclidean), simd.less_than_or_equal_f32s(d[1], euclidean));
+            if lane_bits::<S>(near) != 0 {
+                for (v, &d) in d.iter().enumerate() {
+                    self.refine(simd, index, run, (i, r, v), d, n, delta);
+                }
             }
         }
     }
@@ -536,7 +770,9 @@ impl<'q> Block<'q> {
         n: usize,
         delta: f64,
     ) {
-        let [euclidean, roots, slack, slack_rest] = self.limits[i].map(|l| simd.splat_f32s(l));
+        let limits = self.limits[i];
+        let [euclidean, roots, slack, slack_rest] =
+            [limits.euclidean, limits.roots, limits.slack, limits.slack_rest].map(|l| simd.splat_f32s(l));
         // The terms' root sum: the first three terms computed, the last the
         // rest of `d`.
         let (lanes, norms, scaled) = (index.lanes, &self.norms[i], &self.scaled[i]);
@@ -551,11 +787,86 @@ impl<'q> Block<'q> {
         let pass = simd.and_m32s(simd.less_than_or_equal_f32s(d, euclidean), simd.less_than_or_equal_f32s(sum, roots));
         let mut bits = lane_bits::<S>(pass);
         while bits != 0 {
-            let j = r * index.lanes + v * S::F32_LANES + bits.trailing_zeros() as usize;
+            let slot = r * index.lanes + v * S::F32_LANES + bits.trailing_zeros() as usize;
             bits &= bits - 1;
-            if let Some(robot) = index.robot.get(j) {
-                self.offer(i, j, similarity(&self.queries[i], robot), n, delta);
+            if let Some(&j) = index.order.get(slot) {
+                self.offer(i, j, similarity(&self.queries[i], &index.robot[j]), n, delta);
             }
+        }
+    }
+}
+
+/// The most blocks searched together: the blocks of one parallel task.
+const MAX_BLOCKS: usize = QUERIES_PER_TASK / QUERY_BLOCK_16_REGISTERS;
+
+/// Each query's bound on `S` in a node, block by block.
+type Bounds = [[f32; QUERY_BLOCK]; MAX_BLOCKS];
+
+/// Descends the tree from its root for up to `MAX_BLOCKS` blocks together,
+/// nearest box first, and screens each run it reaches against the blocks that
+/// need it: a node's boxes and a run's rows are read from memory once for all
+/// the blocks.
+#[inline(always)]
+fn search<S: Simd>(simd: S, index: &GroupIndex, blocks: &mut [Block], n: usize, delta: f64) {
+    let lanes = index.lanes;
+    let infinite = simd.splat_f32s(f32::INFINITY);
+    let mut stack: Vec<(usize, usize, Bounds)> = vec![(index.nodes.len(), 0, [[0.0; QUERY_BLOCK]; MAX_BLOCKS])];
+    let mut children: Vec<u64> = Vec::with_capacity(lanes);
+    let mut lower = [[[infinite; 2]; QUERY_BLOCK]; MAX_BLOCKS];
+    while let Some((level, node, bounds)) = stack.pop() {
+        // The bounds may have tightened since the node was put on the stack.
+        let need: [bool; MAX_BLOCKS] =
+            std::array::from_fn(|b| blocks.get(b).is_some_and(|block| block.needs(&bounds[b])));
+        if level == 0 {
+            for (block, _) in blocks.iter_mut().zip(need).filter(|(_, need)| *need) {
+                block.scan(simd, index, node, n, delta);
+            }
+            continue;
+        }
+        let boxes = &index.nodes[level - 1][node * BOX_ROWS * lanes..][..BOX_ROWS * lanes];
+        let mut nearest = [infinite; 2];
+        for ((block, lower), _) in blocks.iter().zip(&mut lower).zip(need).filter(|(_, need)| *need) {
+            let (block_lower, block_nearest) = block.child_bounds(simd, boxes, lanes);
+            *lower = block_lower;
+            for v in 0..2 {
+                nearest[v] = simd.min_f32s(nearest[v], block_nearest[v]);
+            }
+        }
+        // `(MAX_BLOCKS, QUERY_BLOCK, lanes)`.
+        let lower: &[f32] = pulp::bytemuck::cast_slice(&lower);
+        let nearest: &[f32] = pulp::bytemuck::cast_slice(&nearest);
+        // By bound then lane, as one integer (a finite `f32` bound is at least
+        // zero, so its bits order as it does).
+        children.clear();
+        children.extend(
+            nearest
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| b.is_finite())
+                .map(|(c, b)| u64::from(b.to_bits()) << 32 | c as u64),
+        );
+        children.sort_unstable();
+        let lane = |key: u64| (key & u64::from(u32::MAX)) as usize;
+        // Child `c`'s bounds of block `b`'s query `i`, infinite where the block
+        // did not need the node.
+        let child = |b: usize, i: usize, c: usize| {
+            if need[b] { lower[(b * QUERY_BLOCK + i) * lanes + c] } else { f32::INFINITY }
+        };
+        if level == 1 {
+            // The children are runs: screened here, nearest first, against
+            // each block whose bounds, tightened by the runs before, admit it.
+            for c in children.iter().map(|&key| lane(key)) {
+                for (b, block) in blocks.iter_mut().enumerate() {
+                    if block.needs(&std::array::from_fn(|i| child(b, i, c))) {
+                        block.scan(simd, index, node * lanes + c, n, delta);
+                    }
+                }
+            }
+            continue;
+        }
+        // Farthest first onto the stack, so the nearest is visited next.
+        for c in children.iter().rev().map(|&key| lane(key)) {
+            stack.push((level - 1, node * lanes + c, std::array::from_fn(|b| std::array::from_fn(|i| child(b, i, c)))));
         }
     }
 }
@@ -566,31 +877,12 @@ impl WithSimd for Scan<'_, '_> {
     #[inline(always)]
     fn with_simd<S: Simd>(self, simd: S) -> Self::Output {
         let Self { index, queries, n, delta } = self;
-        let lanes = index.lanes;
-        debug_assert_eq!(lanes, 2 * S::F32_LANES, "the runs are laid out for this instruction set");
-        let n_runs = index.runs.len() / (ROWS * lanes);
-        let q = block_len::<S>();
-        let mut blocks: Vec<Block> = queries.chunks(q).map(|block| Block::new(block, index, n, delta)).collect();
-        // One stride class of runs (an eighth of the group's) at a time, for
-        // every block of the task, so that it stays in cache across the blocks.
-        for class in 0..STRIDE.min(n_runs) {
-            for block in &mut blocks {
-                for r in (class..n_runs).step_by(STRIDE) {
-                    let run = &index.runs[r * ROWS * lanes..][..ROWS * lanes];
-                    let acc = distances(simd, run, lanes, &block.scaled, &block.norms);
-                    for (i, d) in acc.iter().take(block.queries.len()).enumerate() {
-                        let euclidean = simd.splat_f32s(block.limits[i][0]);
-                        let near = simd.or_m32s(
-                            simd.less_than_or_equal_f32s(d[0], euclidean),
-                            simd.less_than_or_equal_f32s(d[1], euclidean),
-                        );
-                        if lane_bits::<S>(near) != 0 {
-                            for (v, &d) in d.iter().enumerate() {
-                                block.refine(simd, index, run, (i, r, v), d, n, delta);
-                            }
-                        }
-                    }
-                }
+        debug_assert_eq!(index.lanes, 2 * S::F32_LANES, "the runs are laid out for this instruction set");
+        let mut blocks: Vec<Block> =
+            queries.chunks(block_len::<S>()).map(|block| Block::new(block, index, n, delta)).collect();
+        if !index.order.is_empty() {
+            for task in blocks.chunks_mut(MAX_BLOCKS) {
+                search(simd, index, task, n, delta);
             }
         }
         blocks.into_iter().flat_map(|b| b.best).collect()
@@ -603,15 +895,16 @@ pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<
     let mut out = Pairs::default();
     out.counts.human_transitions = human.values().map(Vec::len).sum();
     out.counts.robot_transitions = robot.values().map(Vec::len).sum();
-    for (key, queries) in human {
-        let Some(targets) = robot.get(key).filter(|t| !t.is_empty()) else { continue };
+    let paired: Vec<(&Vec<Transition>, &Vec<Transition>)> =
+        human.iter().filter_map(|(key, queries)| Some((queries, robot.get(key).filter(|t| !t.is_empty())?))).collect();
+    // Every group at once, on every core, so that no core waits at the end of
+    // a group.
+    let found: Vec<Vec<Vec<(f64, usize)>>> = paired
+        .par_iter()
+        .map(|(queries, targets)| GroupIndex::new(targets).nearest(queries, cfg.n_nearest, cfg.delta))
+        .collect();
+    for ((queries, targets), found) in paired.into_iter().zip(found) {
         out.counts.human_with_group += queries.len();
-        let index = GroupIndex::new(targets);
-        // On every core, in order.
-        let found: Vec<Vec<(f64, usize)>> = queries
-            .par_chunks(QUERIES_PER_TASK)
-            .flat_map_iter(|block| index.nearest(block, cfg.n_nearest, cfg.delta))
-            .collect();
         for (q, best) in queries.iter().zip(found) {
             for (s, j) in best {
                 out.counts.within_delta += 1;
@@ -717,15 +1010,32 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         // Spread 0: every transition at one pose (a fingertip held still), so only
         // the motion terms rank them. Offset: poses far from the origin, where
-        // f32 keeps fewer digits of their differences.
-        for (spread, offset) in [(0.0, 0.0), (0.3, 0.0), (1.0, 0.0), (3.0, 0.0), (0.3, 1e3)] {
-            let mut robot: Vec<Transition> = (0..4000).map(|i| random(&mut rng, i, spread)).collect();
+        // f32 keeps fewer digits of their differences. Clusters: transitions
+        // close to one of a few, so that the tree's boxes prune most of it.
+        // Copies: each robot transition 16 times, so that a run's box can be a
+        // point, where a box's bound is `S` itself.
+        let cases = [(0.0, 0.0, 0, 1), (0.3, 0.0, 0, 1), (1.0, 0.0, 0, 1), (3.0, 0.0, 0, 1), (0.3, 1e3, 0, 1)];
+        for (spread, offset, clusters, copies) in cases.into_iter().chain([(1.0, 0.0, 20, 1), (0.3, 0.0, 0, 16)]) {
+            let centres: Vec<Transition> = (0..clusters).map(|i| random(&mut rng, i, spread)).collect();
+            let draw = |rng: &mut ChaCha8Rng, i: usize| {
+                let t = random(rng, i, spread);
+                if centres.is_empty() {
+                    return t;
+                }
+                let c = &centres[rng.random_range(0..centres.len())];
+                let near = |a: [f64; 9], b: [f64; 9]| std::array::from_fn(|k| a[k] + 0.02 * b[k]);
+                Transition { pose: near(c.pose, t.pose), motion: near(c.motion, t.motion), ..t }
+            };
+            let distinct: Vec<Transition> = (0..5000 / copies).map(|i| draw(&mut rng, i)).collect();
+            let mut robot: Vec<Transition> = (0..distinct.len() * copies)
+                .map(|i| Transition { at: WindowIndex { frame: i as u32, ..distinct[0].at }, ..distinct[i / copies] })
+                .collect();
             // Exact duplicates, held still with no motion: ties at every rank.
             let still = Transition { motion: [0.0; 9], ..robot[0] };
-            robot.extend((0..8).map(|i| Transition { at: WindowIndex { frame: 4000 + i, ..still.at }, ..still }));
+            robot.extend((0..8).map(|i| Transition { at: WindowIndex { frame: 5000 + i, ..still.at }, ..still }));
             // A transition with a non-finite feature is never paired.
             robot.push(Transition { pose: [f64::NAN; 9], ..robot[1] });
-            let mut human: Vec<Transition> = (0..100).map(|i| random(&mut rng, i, spread)).collect();
+            let mut human: Vec<Transition> = (0..100).map(|i| draw(&mut rng, i)).collect();
             human.push(Transition { contact: true, ..still });
             human.push(Transition { contact: false, ..still });
             human.push(Transition { motion: [f64::INFINITY; 9], ..human[0] });
@@ -758,8 +1068,9 @@ mod tests {
                 }
             }
             assert!(within > 0, "spread {spread}: too few pairs to test the search");
-            assert_eq!(got.counts.within_delta, within, "spread {spread}, offset {offset}");
-            assert_eq!(got.pairs, want, "spread {spread}, offset {offset}");
+            let case = format!("spread {spread}, offset {offset}, clusters {clusters}, copies {copies}");
+            assert_eq!(got.counts.within_delta, within, "{case}");
+            assert_eq!(got.pairs, want, "{case}");
         }
     }
 
@@ -774,6 +1085,25 @@ mod tests {
         let scalar = pulp::Scalar::new().vectorize(Scan { index: &index, queries: &human, n, delta });
         assert!(dispatched.iter().map(Vec::len).sum::<usize>() > 0);
         assert_eq!(dispatched, scalar);
+    }
+
+    #[test]
+    fn kd_order_puts_close_points_together_and_non_finite_ones_last() {
+        // Two far clusters of 64 points, shuffled, and one point with a NaN.
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut points: Vec<[f64; 18]> =
+            (0..128).map(|i| std::array::from_fn(|_| 100.0 * (i % 2) as f64 + rng.random_range(0.0..1.0))).collect();
+        points.insert(5, [f64::NAN; 18]);
+        let order = kd_order(&points, (0..points.len()).collect(), 16);
+        let mut sorted = order.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..points.len()).collect::<Vec<_>>(), "a permutation");
+        assert_eq!(order.last(), Some(&5));
+        // Every leaf of 16 lies in one cluster.
+        for leaf in order[..128].chunks(16) {
+            let cluster = |i: &usize| points[*i][0] > 50.0;
+            assert!(leaf.iter().all(|i| cluster(i) == cluster(&leaf[0])), "{leaf:?}");
+        }
     }
 
     #[test]
