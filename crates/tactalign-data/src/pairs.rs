@@ -20,18 +20,18 @@
 //! `(episode, frame i, fingertip k)` on each side.
 //!
 //! Search: exact, in a tree of boxes over each group's robot transitions. `S`
-//! is a sum of four Euclidean norms, so `S >= |f^h - f^r|` over all 18
-//! features `f = (p, lambda dp, o, lambda do)` (a sum of the norms of four
-//! blocks is at least the norm of their concatenation), and for a robot
-//! transition inside an axis-aligned box, `S` is at least the sum of the four
-//! terms' distances from the query to the box. The robot transitions are
-//! ordered as a k-d tree's leaves (split at the middle of the widest axis) and
-//! cut into runs of consecutive transitions; each run has a box, and every
-//! `lanes` consecutive boxes have a box around them, up to one root. Each query
-//! keeps its `N` best transitions by `S` so far and the bound `b` they give
-//! (`delta` until it has `N`). The queries descend the tree in blocks, nearest
-//! box first, and a block skips a box whose bound exceeds each of its queries'
-//! `b`; in a run it reaches, a transition is a candidate only if it passes two
+//! is a sum of four Euclidean norms, so `S >= |f^h - f^r|` over all 18 features
+//! `f = (p, lambda dp, o, lambda do)` (a sum of the norms of four blocks is at
+//! least the norm of their concatenation), and for a robot transition inside an
+//! axis-aligned box, `S` is at least the sum of the four terms' distances from
+//! the query to the box. The robot transitions are ordered as a k-d tree's
+//! leaves (split at the median of the axis of largest variance) and cut into
+//! runs of consecutive transitions; each run has a box, and every `lanes`
+//! consecutive boxes have a box around them, up to one root. Each query keeps
+//! its `N` best transitions by `S` so far and the bound `b` they give (`delta`
+//! until it has `N`). The queries descend the tree in blocks, nearest box
+//! first, and a block skips a box whose bound exceeds each of its queries' `b`;
+//! in a run it reaches, a transition is a candidate only if it passes two
 //! screens against `b`, the Euclidean distance and the sum of the four terms'
 //! distances, and only candidates have `S` computed (in `f64`, from the
 //! features as given). None of these tests can reject a transition with `S <=
@@ -52,7 +52,7 @@
 //! transitions visits most of the tree's leaves (README "Pair search": kiddo
 //! took 66.6 s on the benchmark). The boxes here bound `S` itself, term by
 //! term, which prunes more than the Euclidean ball that holds `S <= b`; on the
-//! 10^6 benchmark a query block screens about a quarter of its group's runs.
+//! 10^6 benchmark a query block screens a fifth of its group's runs.
 
 use std::collections::BTreeMap;
 use std::num::NonZero;
@@ -298,7 +298,7 @@ fn centred(f: &[f64; 18], centre: &[f64; 18]) -> ([f32; NORM_ROWS], [f32; 18], f
 }
 
 /// `ids` (indices into `points`) in the order of a k-d tree's leaves of `leaf`
-/// points: split along the axis of widest range at the multiple of `leaf`
+/// points: split along the axis of largest variance at the multiple of `leaf`
 /// nearest above the middle, then each half alike (on every core). Consecutive
 /// `leaf`s of the result (all full but the last) lie close together. Points
 /// with a non-finite feature go last.
@@ -307,14 +307,18 @@ fn kd_order(points: &[[f64; 18]], ids: Vec<usize>, leaf: usize) -> Vec<usize> {
         if ids.len() <= leaf {
             return;
         }
-        let (mut lo, mut hi) = ([f64::INFINITY; 18], [f64::NEG_INFINITY; 18]);
+        // The axis of largest variance (the widest range let a few outlying
+        // points choose, and the boxes pruned less).
+        let (mut sum, mut squares) = ([0.0f64; 18], [0.0f64; 18]);
         for &i in ids.iter() {
             for a in 0..18 {
-                lo[a] = lo[a].min(points[i][a]);
-                hi[a] = hi[a].max(points[i][a]);
+                sum[a] += points[i][a];
+                squares[a] += points[i][a] * points[i][a];
             }
         }
-        let axis = (0..18).map(|a| (hi[a] - lo[a], a)).max_by(|x, y| x.0.total_cmp(&y.0)).map_or(0, |(_, a)| a);
+        let count = ids.len() as f64;
+        let variance = |a: usize| squares[a] / count - (sum[a] / count).powi(2);
+        let axis = (0..18).map(|a| (variance(a), a)).max_by(|x, y| x.0.total_cmp(&y.0)).map_or(0, |(_, a)| a);
         // Above half and below the length, since the length exceeds `leaf`.
         let middle = (ids.len() / 2).div_ceil(leaf) * leaf;
         ids.select_nth_unstable_by(middle, |&i, &j| points[i][axis].total_cmp(&points[j][axis]));
