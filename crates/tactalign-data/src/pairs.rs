@@ -613,8 +613,7 @@ fn lane_bits<S: Simd>(mask: S::m32s) -> u32 {
     match bytes.len() {
         1 => u32::from(bytes[0]),
         2 => u32::from(u16::from_le_bytes([bytes[0], bytes[1]])),
-        // Each lane's top bit, shifted to its place: written over whole
-        // lanes, this compiles to a few vector instructions.
+        // Each lane's top bit, shifted to its place.
         _ => pulp::bytemuck::cast_slice::<S::m32s, u32>(std::slice::from_ref(&mask))
             .iter()
             .enumerate()
