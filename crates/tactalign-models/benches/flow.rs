@@ -18,7 +18,7 @@ use burn::tensor::Device;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tactalign_data::Preset;
-use tactalign_models::align::flow::{Flow, FlowConfig, FlowSpec, PairedLatents, VelocityField};
+use tactalign_models::align::flow::{Flow, FlowConfig, FlowSpec, PairedLatents, Scaling, VelocityField};
 use tactalign_models::norm::Standardizer;
 use tactalign_models::train::{Batches, Objective, optimizer};
 
@@ -67,7 +67,7 @@ fn main() {
     let device = Device::flex();
     let identity = Standardizer { mean: vec![0.0; LATENT], std: vec![1.0; LATENT] };
     let spec = FlowSpec { latent_dim: LATENT, inputs: Default::default(), n_pairs: 0, reflow_of: None, flow: cfg };
-    let flow = Flow::init(spec, identity, &device);
+    let flow = Flow::init(spec, Scaling::same(identity), &device);
     let latents: Vec<f32> = (0..4 * LATENT).map(|i| ((i % 37) as f32 - 18.0) / 10.0).collect();
     for steps in [100, 16, 8, 4, 2, 1] {
         let iters = (2000 / steps).clamp(100, 1000);

@@ -15,7 +15,7 @@ use burn::tensor::Device;
 use tactalign_data::Preset;
 use tactalign_data::preprocess::Windows;
 use tactalign_data::recording::{DatasetSpec, Embodiment, Finger, SensorLayout};
-use tactalign_models::align::flow::{Flow, FlowConfig, FlowSpec};
+use tactalign_models::align::flow::{Flow, FlowConfig, FlowSpec, Scaling};
 use tactalign_models::encoder::{Encoder, EncoderConfig, EncoderSpec};
 use tactalign_models::norm::Standardizer;
 use tactalign_models::policy::runner::PolicyRunner;
@@ -74,7 +74,7 @@ fn main() {
     let flow_cfg = FlowConfig::preset(Preset::Default);
     let steps = flow_cfg.euler_steps;
     let flow_spec = FlowSpec { latent_dim: d, inputs: Default::default(), n_pairs: 0, reflow_of: None, flow: flow_cfg };
-    let flow = Flow::init(flow_spec, identity(d), &device);
+    let flow = Flow::init(flow_spec, Scaling::same(identity(d)), &device);
 
     // Robot path: a fresh queue every time, so every call runs encoder and policy.
     let baseline = vec![100.0; 4 * 30 * 3];

@@ -8,8 +8,14 @@
 //! robot-space image) with the explicit Euler method in equal steps
 //! ([`euler`], kept apart from the network).
 //!
-//! Latents of both sides are standardised with the robot latents' per-dimension
-//! mean and std before the flow sees them, and aligned latents are mapped back.
+//! **Coordinates.** Each side's latents are standardised with their own
+//! per-dimension mean and std before the flow sees them ([`Scaling`]): glove
+//! latents with the glove's, robot latents with the robot's, and aligned
+//! latents are mapped back with the robot's. The two encoders' spaces are
+//! unrelated, so in robot units the glove latents sit about 140 away from the
+//! robot's, whose own structure is at the scale of 0.1: standardising both
+//! sides with the robot's statistics alone made the network spend itself on
+//! that offset and blur the robot side's fine structure (README, "Alignment").
 //!
 //! **Reflow** (optional, SPEC 1.5; Liu et al., "Flow straight and fast"): a
 //! second flow trained, from the first one's weights, on the coupling
@@ -39,8 +45,48 @@ use crate::latents::Latents;
 use crate::norm::Standardizer;
 use crate::train::{Batches, Objective, StepOutput, TrainConfig, fit, gather_rows, progress_bar};
 
-/// File of the latent standardisation in `pretrained_model/`.
+/// File of the robot latents' standardisation in `pretrained_model/`.
 pub const STANDARDIZER_FILE: &str = "standardizer.json";
+
+/// File of the glove latents' standardisation in `pretrained_model/`. A flow
+/// saved without it standardised both sides with the robot's statistics.
+pub const GLOVE_STANDARDIZER_FILE: &str = "glove_standardizer.json";
+
+/// The flow's coordinates: each side standardised by its own statistics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scaling {
+    /// The glove latents' statistics: the flow's start, `x_0`.
+    pub glove: Standardizer,
+    /// The robot latents' statistics: the flow's end, `x_1`, and its output.
+    pub robot: Standardizer,
+}
+
+impl Scaling {
+    /// Both sides fitted on their latents.
+    pub fn fit(human: &Latents, robot: &Latents) -> Self {
+        let fit = |l: &Latents| Standardizer::fit(&l.values, l.dim, 1e-6);
+        Self { glove: fit(human), robot: fit(robot) }
+    }
+
+    /// The same standardisation on both sides (for benchmarks and tests).
+    pub fn same(std: Standardizer) -> Self {
+        Self { glove: std.clone(), robot: std }
+    }
+
+    /// Flow states `(N, d)` row-major at time `t`, in place, back in the latent
+    /// space: the two sides' standardisations blended linearly in `t`, so a
+    /// state at `t = 0` is its glove latent and one at `t = 1` a robot latent.
+    fn unapply_at(&self, values: &mut [f32], t: f32) {
+        let (g, r) = (&self.glove, &self.robot);
+        let d = g.mean.len().max(1);
+        for row in values.chunks_exact_mut(d) {
+            for (c, v) in row.iter_mut().enumerate() {
+                let std = (1.0 - t) * g.std[c] + t * r.std[c];
+                *v = *v * std + (1.0 - t) * g.mean[c] + t * r.mean[c];
+            }
+        }
+    }
+}
 
 /// The velocity network and its training.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -197,7 +243,7 @@ impl Objective for VelocityField {
     }
 }
 
-/// Paired latents `(P, d)` row-major, standardised.
+/// Paired latents `(P, d)` row-major, each side standardised by its own statistics ([`Scaling`]).
 pub struct PairedLatents {
     /// `d`.
     pub dim: usize,
@@ -227,7 +273,7 @@ pub fn paired_latents(
     human: &Latents,
     robot: &Latents,
     pairs: &Pairs,
-    std: &Standardizer,
+    scaling: &Scaling,
     paths: [&Path; 3],
 ) -> Result<PairedLatents> {
     if human.dim != robot.dim {
@@ -256,7 +302,7 @@ pub fn paired_latents(
     if h.is_empty() {
         return Err(ModelError::Input { reason: "no pseudo-pairs to train on".into(), path: paths[2].into() });
     }
-    Ok(PairedLatents { dim: human.dim, h: std.apply(&h), r: std.apply(&r) })
+    Ok(PairedLatents { dim: human.dim, h: scaling.glove.apply(&h), r: scaling.robot.apply(&r) })
 }
 
 /// A flow checkpoint's `config.json`.
@@ -293,8 +339,8 @@ pub fn train_flow(
     device: &Device,
 ) -> Result<Flow> {
     cfg.validate()?;
-    let std = Standardizer::fit(&robot.values, robot.dim, 1e-6);
-    let data = paired_latents(human, robot, pairs, &std, paths)?;
+    let scaling = Scaling::fit(human, robot);
+    let data = paired_latents(human, robot, pairs, &scaling, paths)?;
     let spec = FlowSpec {
         latent_dim: robot.dim,
         inputs: paths.map(Path::to_path_buf),
@@ -302,14 +348,13 @@ pub fn train_flow(
         reflow_of: None,
         flow: cfg.clone(),
     };
-    fit_flow(spec, std, &data, None, run, resume, device)
+    fit_flow(spec, scaling, &data, None, run, resume, device)
 }
 
 /// Reflow: trains a flow on the coupling `(h, g(h))` that `teacher` (loaded
 /// from `teacher_path`) makes of the glove latents `human` (read from
 /// `human_path`) with its own Euler steps, starting from the teacher's weights.
-/// The architecture and standardisation are the teacher's; `train` is the
-/// schedule.
+/// The architecture and scaling are the teacher's; `train` is the schedule.
 #[allow(clippy::too_many_arguments)]
 pub fn train_reflow(
     teacher: &Flow,
@@ -323,7 +368,7 @@ pub fn train_reflow(
     teacher.check_dim(human, human_path)?;
     let cfg = FlowConfig { train: train.clone(), ..teacher.spec.flow.clone() };
     cfg.validate()?;
-    let h = teacher.std.apply(&human.values);
+    let h = teacher.scaling.glove.apply(&human.values);
     let bar = progress_bar(human.len(), "reflow coupling", "latents");
     let r = teacher.integrate(&h, teacher.spec.flow.euler_steps, &bar);
     bar.finish_and_clear();
@@ -336,14 +381,14 @@ pub fn train_reflow(
         reflow_of: Some(teacher_path.to_path_buf()),
         flow: cfg,
     };
-    fit_flow(spec, teacher.std.clone(), &data, Some(teacher.field()), run, resume, device)
+    fit_flow(spec, teacher.scaling.clone(), &data, Some(teacher.field()), run, resume, device)
 }
 
 /// The one flow training: a network (fresh, or a copy of `init`'s weights) fitted
 /// to `data` under `spec.flow.train`, checkpoints under `run`.
 fn fit_flow(
     spec: FlowSpec,
-    std: Standardizer,
+    scaling: Scaling,
     data: &PairedLatents,
     init: Option<&VelocityField>,
     run: &Path,
@@ -354,7 +399,10 @@ fn fit_flow(
     let json_err = |source| ModelError::Json { source, path: run.into() };
     let artifacts = Artifacts {
         config: serde_json::to_value(&spec).map_err(json_err)?,
-        files: vec![(STANDARDIZER_FILE.into(), serde_json::to_vec_pretty(&std).map_err(json_err)?)],
+        files: vec![
+            (STANDARDIZER_FILE.into(), serde_json::to_vec_pretty(&scaling.robot).map_err(json_err)?),
+            (GLOVE_STANDARDIZER_FILE.into(), serde_json::to_vec_pretty(&scaling.glove).map_err(json_err)?),
+        ],
     };
     let train_device = device.clone().autodiff();
     train_device.seed(cfg.train.seed);
@@ -363,7 +411,7 @@ fn fit_flow(
         None => VelocityField::new(cfg, spec.latent_dim, &train_device),
     };
     let field = fit(field, data, None, &artifacts, &cfg.train, run, resume)?;
-    Ok(Flow { spec, std, field: field.valid(), device: device.clone() })
+    Ok(Flow { spec, scaling, field: field.valid(), device: device.clone() })
 }
 
 /// A trained flow, ready to align.
@@ -371,8 +419,8 @@ fn fit_flow(
 pub struct Flow {
     /// What it was trained on and how.
     pub spec: FlowSpec,
-    /// Latent standardisation (robot statistics).
-    pub std: Standardizer,
+    /// Its coordinates: each side's standardisation.
+    pub scaling: Scaling,
     field: VelocityField,
     device: Device,
 }
@@ -383,23 +431,29 @@ impl Flow {
         let dir = checkpoint::resolve_pretrained(path)?;
         let spec: FlowSpec = read_json(&dir.join(CONFIG_FILE))?;
         spec.flow.validate()?;
-        let std: Standardizer = read_json(&dir.join(STANDARDIZER_FILE))?;
-        if std.mean.len() != spec.latent_dim || std.std.len() != spec.latent_dim {
-            return Err(ModelError::Input {
-                reason: format!("mean/std must have {} entries", spec.latent_dim),
-                path: dir.join(STANDARDIZER_FILE),
-            });
-        }
-        let flow = Self::init(spec, std, device);
+        let read = |name: &str| -> Result<Standardizer> {
+            let std: Standardizer = read_json(&dir.join(name))?;
+            if std.mean.len() != spec.latent_dim || std.std.len() != spec.latent_dim {
+                return Err(ModelError::Input {
+                    reason: format!("mean/std must have {} entries", spec.latent_dim),
+                    path: dir.join(name),
+                });
+            }
+            Ok(std)
+        };
+        let robot = read(STANDARDIZER_FILE)?;
+        let glove =
+            if dir.join(GLOVE_STANDARDIZER_FILE).exists() { read(GLOVE_STANDARDIZER_FILE)? } else { robot.clone() };
+        let flow = Self::init(spec, Scaling { glove, robot }, device);
         let field = checkpoint::load_weights(flow.field, &dir.join(WEIGHTS_FILE))?;
         Ok(Self { field, ..flow })
     }
 
     /// A flow of `spec` with freshly initialised weights (for latency benchmarks
     /// and tests; [`Self::load`] for a trained one).
-    pub fn init(spec: FlowSpec, std: Standardizer, device: &Device) -> Self {
+    pub fn init(spec: FlowSpec, scaling: Scaling, device: &Device) -> Self {
         let field = VelocityField::new(&spec.flow, spec.latent_dim, device);
-        Self { spec, std, field, device: device.clone() }
+        Self { spec, scaling, field, device: device.clone() }
     }
 
     /// The velocity network (inference copy).
@@ -415,12 +469,12 @@ impl Flow {
 
     /// [`Self::align_values`], counting the latents on `bar`.
     fn carry(&self, values: &[f32], steps: usize, bar: &ProgressBar) -> Vec<f32> {
-        let mut out = self.integrate(&self.std.apply(values), steps, bar);
-        self.std.unapply_in_place(&mut out);
+        let mut out = self.integrate(&self.scaling.glove.apply(values), steps, bar);
+        self.scaling.robot.unapply_in_place(&mut out);
         out
     }
 
-    /// [`euler`] through the velocity network from standardised latents `x0`
+    /// [`euler`] through the velocity network from standardised glove latents `x0`
     /// `(N, d)` row-major, counting them on `bar`: chunks of 4,096 rows, on
     /// every core. Each chunk is integrated on its own, so the result does not
     /// depend on the number of cores.
@@ -451,16 +505,16 @@ impl Flow {
 
     /// The path of glove latents `(N, d)` through the flow: the state after each
     /// step count in `at` (0 is the input, `steps` the aligned latents), each
-    /// `(N, d)` in the latent space.
+    /// `(N, d)` in the latent space ([`Scaling`]'s two sides blended at its time).
     pub fn align_path(&self, values: &[f32], steps: usize, at: &[usize]) -> Vec<Vec<f32>> {
         let d = self.spec.latent_dim;
-        let x = self.std.apply(values);
+        let x = self.scaling.glove.apply(values);
         let x = Tensor::<2>::from_data(TensorData::new(x, [values.len() / d.max(1), d]), &self.device);
         let mut states = vec![Vec::new(); at.len()];
         let mut keep = |i: usize, x: &Tensor<2>| {
             for (slot, _) in states.iter_mut().zip(at).filter(|(_, k)| **k == i) {
                 let mut v: Vec<f32> = x.clone().into_data().iter::<f32>().collect();
-                self.std.unapply_in_place(&mut v);
+                self.scaling.unapply_at(&mut v, i as f32 / steps.max(1) as f32);
                 *slot = v;
             }
         };
@@ -537,6 +591,30 @@ mod tests {
     }
 
     #[test]
+    fn each_side_keeps_its_own_standardisation_through_a_checkpoint() {
+        let (h, r, pairs) = crossing_pairs(64);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path();
+        let cfg = FlowConfig::preset(Preset::Tiny);
+        let flow = train_flow(&h, &r, &pairs, [path; 3], &cfg, &path.join("flow"), false, &Device::flex()).unwrap();
+        // The clouds are centred at x = -3 (glove) and x = +3 (robot): each side
+        // is standardised by its own mean, so both start the flow near 0.
+        assert!((flow.scaling.glove.mean[0] + 3.0).abs() < 0.3 && (flow.scaling.robot.mean[0] - 3.0).abs() < 0.3);
+        let loaded = Flow::load(&path.join("flow"), &Device::flex()).unwrap();
+        assert_eq!(loaded.scaling, flow.scaling);
+        assert_eq!(loaded.align_values(&h.values, 10), flow.align_values(&h.values, 10));
+        // Along the path, the state at t = 0 is the glove latent and at t = 1 the aligned one.
+        let path_states = flow.align_path(&h.values, 10, &[0, 10]);
+        let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5);
+        assert!(close(&path_states[0], &h.values) && close(&path_states[1], &flow.align_values(&h.values, 10)));
+        // A flow saved before the glove's own statistics used the robot's on both sides.
+        let model = checkpoint::resolve_pretrained(&path.join("flow")).unwrap();
+        std::fs::remove_file(model.join(GLOVE_STANDARDIZER_FILE)).unwrap();
+        let old = Flow::load(&path.join("flow"), &Device::flex()).unwrap();
+        assert_eq!(old.scaling, Scaling::same(flow.scaling.robot));
+    }
+
+    #[test]
     fn aligning_many_latents_at_once_equals_aligning_them_in_parts() {
         // 5,000 rows: two chunks, integrated side by side where there are cores.
         use rand::SeedableRng;
@@ -549,7 +627,8 @@ mod tests {
             reflow_of: None,
             flow: FlowConfig::preset(Preset::Tiny),
         };
-        let flow = Flow::init(spec, Standardizer { mean: vec![0.5; d], std: vec![2.0; d] }, &Device::flex());
+        let flow =
+            Flow::init(spec, Scaling::same(Standardizer { mean: vec![0.5; d], std: vec![2.0; d] }), &Device::flex());
         let x: Vec<f32> = (0..5000 * d).map(|_| rng.random_range(-3.0f32..3.0)).collect();
         let (first, rest) = x.split_at(4096 * d);
         let parts = [flow.align_values(first, 3), flow.align_values(rest, 3)].concat();
