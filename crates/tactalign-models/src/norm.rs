@@ -1,7 +1,7 @@
 //! Per-column standardisation `(v - mean[c]) / std[c]`, with statistics fitted on
 //! `(N, width)` row-major values in f64 and a floor on the std. Used for encoder
 //! windows (`normalization.json`, channels of one frame), probe features and
-//! latents (the flow's `standardizer.json`).
+//! latents (the flow's `standardizer.json` and `glove_standardizer.json`).
 
 use serde::{Deserialize, Serialize};
 
