@@ -18,15 +18,11 @@ umap-learn, n_neighbors 15, min_dist 0.1, PCA start, unit box; exact EMD by POT)
     python scripts/coupling_ceiling.py RUN --seeds 5      # needs umap-learn, pot
 """
 
-import argparse
-from pathlib import Path
-
 import numpy as np
-import umap
 from safetensors.numpy import load_file
 
 from latent_file import load_latents
-from umap_learn_check import emd
+from umap_learn_check import embed_2d, emd, run_parser
 
 
 def rows_of(tensors: dict, prefix: str = "") -> list:
@@ -36,19 +32,8 @@ def rows_of(tensors: dict, prefix: str = "") -> list:
     return list(zip(*(tensors[name].tolist() for name in names)))
 
 
-def flat(points: np.ndarray, seed: int) -> np.ndarray:
-    """umap-learn's 2-D embedding of `points`, scaled to the unit box per axis."""
-    f = umap.UMAP(n_neighbors=15, min_dist=0.1, init="pca", random_state=seed).fit_transform(points)
-    return (f - f.min(0)) / (f.max(0) - f.min(0))
-
-
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("run", type=Path, help="a `tactalign pipeline` run directory")
-    parser.add_argument("--aligned", type=Path, help="aligned glove latents (default: RUN/latents/alignment_aligned.safetensors)")
-    parser.add_argument("--samples", type=int, default=1000, help="glove windows per subsample (default 1000)")
-    parser.add_argument("--seeds", type=int, default=5, help="seeded subsamples (default 5)")
-    args = parser.parse_args()
+    args = run_parser(__doc__).parse_args()
 
     human = load_latents(args.run / "latents" / "alignment_human.safetensors")
     robot = load_latents(args.run / "latents" / "alignment_robot.safetensors")
@@ -84,7 +69,7 @@ def main() -> None:
         ri = rng.choice(len(r), 2 * n, replace=False)
         ra, rb = r[ri[:n]], r[ri[n:]]
         for name, mapped in (("flow", g[hi]), ("coupling", r[ti])):
-            f = flat(np.concatenate([h[hi], mapped, ra, rb]), seed)
+            f = embed_2d(np.concatenate([h[hi], mapped, ra, rb]), "pca", seed)
             figures = np.array([emd(f[:n], f[2 * n : 3 * n]), emd(f[n : 2 * n], f[2 * n : 3 * n]), emd(mapped, ra)])
             sums[name] += figures
             print(f"seed {seed:2} {name:8}: 2-D EMD {figures[0]:.4f} -> {figures[1]:.4f}, latent EMD {figures[2]:.3f}",

@@ -34,12 +34,24 @@ def emd(a: np.ndarray, b: np.ndarray) -> float:
     return float(ot.emd2(wa, wb, ot.dist(a, b, metric="euclidean"), numItermax=10_000_000))
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def embed_2d(points: np.ndarray, init: str, seed: int) -> np.ndarray:
+    """umap-learn's 2-D embedding of `points` (15 neighbours, min_dist 0.1), scaled to the unit box per axis."""
+    flat = umap.UMAP(n_neighbors=15, min_dist=0.1, init=init, random_state=seed).fit_transform(points)
+    return (flat - flat.min(0)) / (flat.max(0) - flat.min(0))
+
+
+def run_parser(doc: str) -> argparse.ArgumentParser:
+    """The arguments these scripts share: a run directory, its aligned latents, subsample size and seeds."""
+    parser = argparse.ArgumentParser(description=doc.split("\n")[0])
     parser.add_argument("run", type=Path, help="a `tactalign pipeline` run directory")
     parser.add_argument("--aligned", type=Path, help="aligned glove latents (default: RUN/latents/alignment_aligned.safetensors)")
     parser.add_argument("--samples", type=int, default=1000, help="points per side (default 1000, as eval-alignment)")
     parser.add_argument("--seeds", type=int, default=5, help="seeded subsamples (default 5, as eval-alignment)")
+    return parser
+
+
+def main() -> None:
+    parser = run_parser(__doc__)
     parser.add_argument("--init", default="spectral,pca", help="umap-learn inits, comma-separated (default spectral,pca)")
     args = parser.parse_args()
 
@@ -64,8 +76,7 @@ def main() -> None:
             h = rng.choice(len(human), n, replace=False)
             r = rng.choice(len(robot), 2 * n, replace=False)
             points = np.concatenate([human[h], aligned[h], robot[r[:n]], robot[r[n:]]])
-            flat = umap.UMAP(n_neighbors=15, min_dist=0.1, init=init, random_state=seed).fit_transform(points)
-            flat = (flat - flat.min(0)) / (flat.max(0) - flat.min(0))
+            flat = embed_2d(points, init, seed)
             hs, gs, ra, rb = flat[:n], flat[n : 2 * n], flat[2 * n : 3 * n], flat[3 * n :]
             before, after, floor = emd(hs, ra), emd(gs, ra), emd(rb, ra)
             reductions.append(1 - after / before)
