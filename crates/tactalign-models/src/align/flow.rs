@@ -396,6 +396,20 @@ fn fit_flow(
     device: &Device,
 ) -> Result<Flow> {
     let cfg = &spec.flow;
+    // A run saved before each side had its own statistics may stay as it is
+    // (it loads as it was trained), but not train on in other coordinates.
+    if let (true, Some((step, last))) = (resume, checkpoint::last_checkpoint(run)?)
+        && step < cfg.train.steps
+        && !last.join(checkpoint::PRETRAINED_DIR).join(GLOVE_STANDARDIZER_FILE).exists()
+    {
+        return Err(ModelError::Input {
+            reason: format!(
+                "this flow run has no {GLOVE_STANDARDIZER_FILE}: it was started with the robot's statistics on \
+                 both sides and cannot go on with each side's own; delete it to train it again"
+            ),
+            path: run.into(),
+        });
+    }
     let json_err = |source| ModelError::Json { source, path: run.into() };
     let artifacts = Artifacts {
         config: serde_json::to_value(&spec).map_err(json_err)?,
@@ -612,6 +626,13 @@ mod tests {
         std::fs::remove_file(model.join(GLOVE_STANDARDIZER_FILE)).unwrap();
         let old = Flow::load(&path.join("flow"), &Device::flex()).unwrap();
         assert_eq!(old.scaling, Scaling::same(flow.scaling.robot));
+        // Such a run, finished, resumes as a no-op; it does not train on in the new coordinates.
+        train_flow(&h, &r, &pairs, [path; 3], &cfg, &path.join("flow"), true, &Device::flex()).unwrap();
+        assert_eq!(Flow::load(&path.join("flow"), &Device::flex()).unwrap().scaling, old.scaling);
+        let longer = FlowConfig { train: TrainConfig { steps: 40, ..cfg.train.clone() }, ..cfg };
+        let resumed = train_flow(&h, &r, &pairs, [path; 3], &longer, &path.join("flow"), true, &Device::flex());
+        let message = resumed.unwrap_err().to_string();
+        assert!(message.contains(GLOVE_STANDARDIZER_FILE), "{message}");
     }
 
     #[test]
