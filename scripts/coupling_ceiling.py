@@ -8,6 +8,9 @@ on the glove windows that have at least one pseudo-pair:
 - flow: each glove latent h replaced by g(h), the trained flow's output;
 - coupling: each glove latent replaced by one of its robot partners, drawn at random.
 
+It also prints where the glove latents sit in the robot-standardised units the flow
+worked in before each side had its own statistics.
+
 Both are compared with the robot latents as `eval-alignment` compares them (latents
 standardised by the robot latents; n glove windows and 2 n robot latents per seeded
 subsample; the 2-D figure embeds H, the mapped set, R_a and R_b together with
@@ -60,6 +63,9 @@ def main() -> None:
         raise SystemExit(f"aligned latents {g.shape} do not match the glove latents {h.shape}")
     mean, std = r.mean(0), np.maximum(r.std(0), 1e-6)
     h, r, g = ((x - mean) / std for x in (h, r, g))
+    spread = h.std(0)
+    print(f"glove latents in robot-standardised units: mean {np.linalg.norm(h.mean(0)):.1f} from the robot's; "
+          f"per-dimension std {spread.min():.2f} to {spread.max():.2f} (median {np.median(spread):.2f})")
     n = min(args.samples, len(paired), len(r) // 2)
     sums = {name: np.zeros(3) for name in ("flow", "coupling")}
     for seed in range(args.seeds):
