@@ -15,7 +15,7 @@ use clap::{Parser, Subcommand};
 use tactalign_data::lerobot::{WriteOptions, read_dataset, write_dataset};
 use tactalign_data::pairs::{PairConfig, Pairs};
 use tactalign_data::preprocess::SignalConfig;
-use tactalign_data::recording::{Dataset, Embodiment, Finger};
+use tactalign_data::recording::{Dataset, Embodiment, Finger, ObjectCategory};
 use tactalign_data::sample::sample_dataset;
 use tactalign_data::summary::summarize;
 use tactalign_models::align::flow::{Flow, FlowConfig, train_flow, train_reflow};
@@ -26,7 +26,7 @@ use tactalign_models::eval::alignment::{
 };
 use tactalign_models::eval::embedding::Method;
 use tactalign_models::eval::encoder::{EncoderEvalConfig, evaluate_encoder};
-use tactalign_models::eval::policy::{ObjectResult, evaluate_expert, evaluate_policy};
+use tactalign_models::eval::policy::{ObjectResult, RolloutPlan, evaluate_expert, evaluate_policy, open_loop};
 use tactalign_models::latents::Latents;
 use tactalign_models::policy::data::Source;
 use tactalign_models::policy::{Policy, PolicyConfig, PolicyInputs, PolicySpec, Variant, train_policy};
@@ -146,6 +146,11 @@ enum Command {
         /// Write into an existing output directory, replacing its datasets.
         #[arg(long)]
         overwrite: bool,
+        /// Record the object pose in every task demonstration, not only in the
+        /// alignment set's (for privileged diagnosis policies, `train-policy
+        /// --privileged`; the default, as the paper, leaves it unknown elsewhere).
+        #[arg(long)]
+        object_pose_everywhere: bool,
     },
     /// Write a random but valid dataset (right shapes and ranges, no physics) to
     /// try the data layer and other tools on, then summarise it.
@@ -402,6 +407,16 @@ enum Command {
         /// task as a robot one; needs both embodiments' demonstrations.
         #[arg(long)]
         retime_human: bool,
+        /// Also read what only the simulator knows: the object pose and the true
+        /// contact force of each fingertip (a diagnosis, not a deployable policy;
+        /// the recordings need object poses on every frame, `synth
+        /// --object-pose-everywhere`).
+        #[arg(long)]
+        privileged: bool,
+        /// Read no tactile latents, only proprioception (a robot-only policy
+        /// without touch, to measure what touch adds).
+        #[arg(long)]
+        proprio_only: bool,
         #[command(flatten)]
         run: RunArgs,
     },
@@ -428,10 +443,33 @@ enum Command {
         /// reference column.
         #[arg(long)]
         expert: bool,
+        /// Object categories to roll out, comma-separated: `seen_by_both`,
+        /// `human_only`, `unseen_by_both`.
+        #[arg(long, value_delimiter = ',', value_parser = parse_category,
+              default_value = "seen_by_both,human_only,unseen_by_both")]
+        categories: Vec<ObjectCategory>,
+        /// Instead of rolling out, replay the robot co-training recording of the
+        /// policy's task in this benchmark directory (held-out demonstrations, for
+        /// example `synth --seed 1`) and write the action error per chunk step to
+        /// `REPORT/open_loop.{json,md}`.
+        #[arg(long)]
+        open_loop: Option<PathBuf>,
+        /// Temporal ensembling with this weight decay (ACT's 0.01): the policy runs
+        /// at every control step and averages the overlapping chunks' predictions
+        /// [default: off, the task's actions per chunk executed open loop].
+        #[arg(long)]
+        temporal_ensemble: Option<f32>,
         /// `cpu` or `cuda`.
         #[arg(long, default_value = "cpu")]
         device: Backend,
     },
+}
+
+fn parse_category(s: &str) -> Result<ObjectCategory, String> {
+    ObjectCategory::ALL.into_iter().find(|c| c.name() == s).ok_or_else(|| {
+        let names: Vec<_> = ObjectCategory::ALL.iter().map(|c| c.name()).collect();
+        format!("unknown object category {s:?}, expected one of {}", names.join(", "))
+    })
 }
 
 fn parse_finger(s: &str) -> Result<Finger, String> {
@@ -842,14 +880,15 @@ fn train_policy_command(
         run.apply(&mut cfg.train);
         (cfg, fingers.to_vec())
     };
+    let tactile = variant.uses_tactile() && cfg.tactile;
     let flag = |given: &Option<PathBuf>, name: &str, what: &str| -> anyhow::Result<Option<(PathBuf, Latents)>> {
         match given {
-            Some(path) if variant.uses_tactile() => Ok(Some((path.clone(), read_latents(path)?))),
+            Some(path) if tactile => Ok(Some((path.clone(), read_latents(path)?))),
             Some(_) => {
-                eprintln!("note: ignoring --{name}: the {variant} variant reads no tactile latents");
+                eprintln!("note: ignoring --{name}: this {variant} policy reads no tactile latents");
                 Ok(None)
             }
-            None if variant.uses_tactile() => anyhow::bail!("the {variant} variant needs --{name} ({what})"),
+            None if tactile => anyhow::bail!("the {variant} variant needs --{name} ({what})"),
             None => Ok(None),
         }
     };
@@ -860,7 +899,7 @@ fn train_policy_command(
             if robot_latents.is_some() {
                 eprintln!("note: ignoring --robot-latents: {} has no robot {task} demonstrations", data.display());
             }
-            if variant.uses_tactile() && robot_encoder.is_none() {
+            if tactile && robot_encoder.is_none() {
                 anyhow::bail!(
                     "{} has no robot {task} demonstrations: the {variant} variant needs --robot-encoder \
                      (the encoder rollouts encode the skin with)",
@@ -915,12 +954,15 @@ fn source<'a>(path: &'a Path, dataset: &'a Dataset, latents: &'a Option<(PathBuf
     Source { dataset, path, latents: latents.as_ref().map(|(p, l)| (l, p.as_path())) }
 }
 
-/// How `eval-policy` rolls out.
-#[derive(Debug, Clone, Copy)]
+/// How `eval-policy` rolls out (or, with `open_loop`, replays instead).
+#[derive(Debug, Clone)]
 struct Rollouts {
     count: usize,
     seed: u64,
     expert: bool,
+    categories: Vec<ObjectCategory>,
+    open_loop: Option<PathBuf>,
+    temporal_ensemble: Option<f32>,
 }
 
 fn progress_bar(message: String) -> indicatif::ProgressBar {
@@ -943,32 +985,50 @@ fn print_results(w: &mut impl Write, name: &str, objects: &[ObjectResult]) -> st
     Ok(())
 }
 
+fn load_policy_and_encoder(
+    path: &Path,
+    robot_encoder: Option<&Path>,
+    dev: &tactalign_models::Device,
+) -> anyhow::Result<(Policy, Option<Encoder>)> {
+    let policy = Policy::load(path, dev).with_context(|| format!("cannot load the policy {}", path.display()))?;
+    let encoder = match (
+        policy.network().uses_tactile(),
+        robot_encoder.map(Path::to_path_buf).or(policy.spec.robot_encoder.clone()),
+    ) {
+        (false, _) => None,
+        (true, Some(e)) => {
+            Some(Encoder::load(&e, dev).with_context(|| format!("cannot load the robot encoder {}", e.display()))?)
+        }
+        (true, None) => anyhow::bail!("{} does not name its robot encoder; pass --robot-encoder", path.display()),
+    };
+    Ok((policy, encoder))
+}
+
 fn eval_policy_command(
     w: &mut impl Write,
     policies: &[PathBuf],
     report: &Path,
-    rollouts: Rollouts,
+    rollouts: &Rollouts,
     robot_encoder: Option<&Path>,
     backend: Backend,
 ) -> anyhow::Result<()> {
-    let Rollouts { count: rollouts, seed, expert } = rollouts;
-    anyhow::ensure!(rollouts > 0, "--rollouts must be at least 1");
     let dev = device(backend)?;
+    if let Some(data) = &rollouts.open_loop {
+        return open_loop_command(w, policies, data, report, robot_encoder, &dev);
+    }
+    let plan = RolloutPlan {
+        rollouts: rollouts.count,
+        seed: rollouts.seed,
+        categories: &rollouts.categories,
+        temporal_ensemble: rollouts.temporal_ensemble,
+    };
+    anyhow::ensure!(plan.rollouts > 0, "--rollouts must be at least 1");
+    anyhow::ensure!(!plan.categories.is_empty(), "--categories names no object category");
     let mut evals = Vec::new();
     for path in policies {
-        let policy = Policy::load(path, &dev).with_context(|| format!("cannot load the policy {}", path.display()))?;
-        let encoder = match (
-            policy.network().uses_tactile(),
-            robot_encoder.map(Path::to_path_buf).or(policy.spec.robot_encoder.clone()),
-        ) {
-            (false, _) => None,
-            (true, Some(e)) => Some(
-                Encoder::load(&e, &dev).with_context(|| format!("cannot load the robot encoder {}", e.display()))?,
-            ),
-            (true, None) => anyhow::bail!("{} does not name its robot encoder; pass --robot-encoder", path.display()),
-        };
+        let (policy, encoder) = load_policy_and_encoder(path, robot_encoder, &dev)?;
         let bar = progress_bar(format!("{} {}", policy.spec.task, policy.spec.variant));
-        let eval = evaluate_policy(&policy, encoder.as_ref(), rollouts, seed, &mut |done, total| {
+        let eval = evaluate_policy(&policy, encoder.as_ref(), plan, &mut |done, total| {
             bar.set_length(total as u64);
             bar.set_position(done as u64);
         })
@@ -978,12 +1038,12 @@ fn eval_policy_command(
         evals.push(eval);
     }
     let mut reference = Vec::new();
-    if expert {
+    if rollouts.expert {
         let mut tasks: Vec<Task> = evals.iter().map(|e| e.task).collect();
         tasks.dedup();
         for task in tasks {
             let bar = progress_bar(format!("{task} scripted demonstrator"));
-            let results = evaluate_expert(task, rollouts, seed, &mut |done, total| {
+            let results = evaluate_expert(task, plan, &mut |done, total| {
                 bar.set_length(total as u64);
                 bar.set_position(done as u64);
             })?;
@@ -993,6 +1053,43 @@ fn eval_policy_command(
         }
     }
     let md = tactalign_report::policy::policy_report(report, &evals, &reference)?;
+    writeln!(w, "report: {}", md.display())?;
+    Ok(())
+}
+
+fn open_loop_command(
+    w: &mut impl Write,
+    policies: &[PathBuf],
+    data: &Path,
+    report: &Path,
+    robot_encoder: Option<&Path>,
+    dev: &tactalign_models::Device,
+) -> anyhow::Result<()> {
+    let mut results = Vec::new();
+    for path in policies {
+        let (policy, encoder) = load_policy_and_encoder(path, robot_encoder, dev)?;
+        let task = policy.spec.task;
+        let recording = cotrain_recording(data, task, Embodiment::Robot)?;
+        let dataset =
+            read_dataset(&recording).with_context(|| format!("cannot read dataset {}", recording.display()))?;
+        let r = open_loop(&policy, encoder.as_ref(), &dataset, &recording)
+            .with_context(|| format!("cannot replay {} through {}", recording.display(), path.display()))?;
+        let last = r.executed.saturating_sub(1);
+        let at = |e: &tactalign_models::eval::policy::StepErrors| e.position_mm.get(last).copied().unwrap_or(f64::NAN);
+        writeln!(
+            w,
+            "{task} {:<13} step {}: {:.2} mm (holding still {:.2} mm); in contact {:.2} mm ({:.2} mm)",
+            policy.spec.variant,
+            r.executed,
+            at(&r.policy),
+            at(&r.hold),
+            at(&r.policy_contact),
+            at(&r.hold_contact)
+        )?;
+        let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+        results.push((name, r));
+    }
+    let md = tactalign_report::policy::open_loop_report(report, &results)?;
     writeln!(w, "report: {}", md.display())?;
     Ok(())
 }
@@ -1008,8 +1105,14 @@ fn print_summary(w: &mut impl Write, dir: &Path, json: bool) -> anyhow::Result<(
     Ok(())
 }
 
-fn synth_command(w: &mut impl Write, preset: Preset, seed: u64, out: &Path, overwrite: bool) -> anyhow::Result<()> {
-    let cfg = SynthConfig::preset(preset);
+fn synth_command(
+    w: &mut impl Write,
+    cfg: &SynthConfig,
+    preset: Preset,
+    seed: u64,
+    out: &Path,
+    overwrite: bool,
+) -> anyhow::Result<()> {
     let bar = indicatif::ProgressBar::new(1);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{spinner} {msg:<40} [{bar:30}] {pos}/{len} {elapsed}")
@@ -1017,7 +1120,7 @@ fn synth_command(w: &mut impl Write, preset: Preset, seed: u64, out: &Path, over
     );
     let name = format!("{preset:?}").to_lowercase();
     let started = std::time::Instant::now();
-    let manifest = synth(&cfg, &name, seed, out, overwrite, &mut |what, done, total| {
+    let manifest = synth(cfg, &name, seed, out, overwrite, &mut |what, done, total| {
         bar.set_message(what.to_string());
         bar.set_length(total as u64);
         bar.set_position(done as u64);
@@ -1060,7 +1163,10 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             pipeline::pipeline_command(w, &pipeline::PipelineArgs { preset, out, data, seed, oracle, policies, jobs })
         }
         Command::Info { dir, json } => print_summary(w, &dir, json),
-        Command::Synth { preset, seed, out, overwrite } => synth_command(w, preset, seed, &out, overwrite),
+        Command::Synth { preset, seed, out, overwrite, object_pose_everywhere } => {
+            let cfg = SynthConfig { object_pose_everywhere, ..SynthConfig::preset(preset) };
+            synth_command(w, &cfg, preset, seed, &out, overwrite)
+        }
         Command::Sample { embodiment, episodes, frames, seed, out, overwrite } => {
             anyhow::ensure!(episodes > 0 && frames > 0, "--episodes and --frames must be positive");
             let dataset = sample_dataset(embodiment, episodes, frames, seed)?;
@@ -1114,6 +1220,8 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             history,
             relative_actions,
             retime_human,
+            privileged,
+            proprio_only,
             run,
         } => {
             let fingers = if fingers.is_empty() { Finger::ALL.to_vec() } else { fingers };
@@ -1122,13 +1230,26 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
                 history: usize::from(history),
                 relative_actions,
                 retime_human,
+                privileged,
+                tactile: !proprio_only,
                 ..PolicyConfig::preset(run.preset)
             };
             train_policy_command(w, &data, (task, variant, &fingers, cfg), given, &run)
         }
-        Command::EvalPolicy { policy, report, rollouts, seed, robot_encoder, expert, device } => {
-            let rollouts = Rollouts { count: rollouts, seed, expert };
-            eval_policy_command(w, &policy, &report, rollouts, robot_encoder.as_deref(), device)
+        Command::EvalPolicy {
+            policy,
+            report,
+            rollouts,
+            seed,
+            robot_encoder,
+            expert,
+            categories,
+            open_loop,
+            temporal_ensemble,
+            device,
+        } => {
+            let rollouts = Rollouts { count: rollouts, seed, expert, categories, open_loop, temporal_ensemble };
+            eval_policy_command(w, &policy, &report, &rollouts, robot_encoder.as_deref(), device)
         }
         Command::EvalEncoder { encoder, dataset, report, preset, seeds, device } => {
             eval_encoder_command(w, &encoder, &dataset, report, preset, seeds, device)

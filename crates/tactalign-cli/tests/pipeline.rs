@@ -372,6 +372,67 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     let norm: serde_json::Value = serde_json::from_str(&norm).unwrap();
     assert_eq!(norm["action"]["mean"].as_array().map(Vec::len), Some(32 * 6));
     ok(&["eval-policy", "--report", "report_index", "--rollouts", "1", "--policy", "policy_index"], cwd);
+
+    // The learnability ladder's rungs: privileged inputs (the object pose and the
+    // true contact forces, known on the seen object's pivoting demonstrations) and
+    // proprioception alone; rollouts on the seen object only, and the open-loop
+    // replay of recorded demonstrations.
+    let robot_only = |extra: &[&str], out: &str| {
+        let mut args = vec!["train-policy", "--data", "bench", "--task", "pivoting", "--variant", "robot_only"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--preset", "tiny", "--out", out]);
+        ok(&args, cwd);
+        let path = cwd.join(out).join("checkpoints/last/pretrained_model/config.json");
+        serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(path).unwrap()).unwrap()
+    };
+    let config = robot_only(&["--robot-latents", "co_robot.safetensors", "--privileged"], "policy_privileged");
+    // Four fingertips and the wrist (15), the object pose (6), four forces (12).
+    assert_eq!(config["proprio_dim"], 33, "{config}");
+    let config = robot_only(&["--proprio-only"], "policy_proprio");
+    assert_eq!((config["proprio_dim"].clone(), config["latent_dim"].clone()), (15.into(), 0.into()), "{config}");
+    let ladder = ["--policy", "policy_privileged", "--policy", "policy_proprio"];
+    let mut args = vec!["eval-policy", "--report", "report_ladder", "--rollouts", "1", "--categories", "seen_by_both"];
+    args.extend_from_slice(&ladder);
+    ok(&args, cwd);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cwd.join("report_ladder/policy.json")).unwrap()).unwrap();
+    let objects = report["tasks"]["pivoting"]["robot_only"].as_object().unwrap();
+    assert_eq!(objects.len(), 1, "{report}");
+    assert!(objects.values().all(|o| o["category"] == "seen_by_both" && o["rollouts"] == 2), "{report}");
+    let mut args = vec!["eval-policy", "--report", "report_ladder", "--open-loop", "bench"];
+    args.extend_from_slice(&ladder);
+    let text = ok(&args, cwd);
+    assert!(text.contains("holding still"), "{text}");
+    let open: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cwd.join("report_ladder/open_loop.json")).unwrap()).unwrap();
+    for name in ["policy_privileged", "policy_proprio"] {
+        let r = &open[name];
+        assert_eq!(r["policy"]["position_mm"].as_array().map(Vec::len), Some(32), "{open}");
+        // Holding still is exact at the first step: it is the action taken then.
+        assert_eq!(r["hold"]["position_mm"][0], 0.0, "{open}");
+        assert!(r["policy"]["count"][0].as_u64().unwrap() > 0 && r["episodes"].as_u64().unwrap() > 0, "{open}");
+    }
+    // Object poses are unknown in the lid-closing demonstrations of the default benchmark.
+    let out = tactalign(
+        &[
+            "train-policy",
+            "--data",
+            "bench",
+            "--task",
+            "lid_closing",
+            "--variant",
+            "robot_only",
+            "--proprio-only",
+            "--privileged",
+            "--preset",
+            "tiny",
+            "--out",
+            "policy_no_pose",
+        ],
+        cwd,
+    );
+    let text = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success() && text.contains("--object-pose-everywhere"), "{text}");
     let mut args = vec!["eval-policy", "--report", "report", "--rollouts", "1", "--expert"];
     let dirs: Vec<String> =
         ["robot_only", "no_tactile", "no_alignment", "full"].map(|v| format!("policy_{v}")).to_vec();

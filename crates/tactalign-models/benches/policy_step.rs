@@ -86,6 +86,8 @@ fn main() {
         tactile: (0..360).map(|i| 100.0 + (i % 17) as f32).collect(),
         fingertip_pos: vec![0.05; 12],
         wrist_pose: [0.0, 0.0, 0.2, 0.0, 0.1, 0.0],
+        object_pose: [f32::NAN; 6],
+        force: vec![f32::NAN; 12],
     };
     let mut robot_ms = Vec::with_capacity(ITERS);
     for i in 0..ITERS + 50 {

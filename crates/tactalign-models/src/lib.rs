@@ -19,6 +19,7 @@ pub mod policy;
 pub mod probe;
 pub mod train;
 
+pub use burn::tensor::Device;
 pub use error::{ModelError, Result};
 
 /// Where models run.
@@ -33,11 +34,11 @@ pub enum Backend {
 }
 
 /// The burn device of `backend`.
-pub fn device(backend: Backend) -> Result<burn::tensor::Device> {
+pub fn device(backend: Backend) -> Result<Device> {
     match backend {
-        Backend::Cpu => Ok(burn::tensor::Device::flex()),
+        Backend::Cpu => Ok(Device::flex()),
         #[cfg(feature = "cuda")]
-        Backend::Cuda => Ok(burn::tensor::Device::cuda(0)),
+        Backend::Cuda => Ok(Device::cuda(0)),
         #[cfg(not(feature = "cuda"))]
         Backend::Cuda => {
             Err(ModelError::config("device", "cuda", "this build has no CUDA backend; rebuild with --features cuda"))

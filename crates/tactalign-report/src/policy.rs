@@ -8,6 +8,10 @@
 //! category. Evaluations of other
 //! (task, variant) pairs already in the file are kept, so variants can be
 //! evaluated one at a time.
+//!
+//! `open_loop.{json,md}`: what `tactalign eval-policy --open-loop` measured, one
+//! entry per policy (keyed by its run directory's name): the action error per
+//! chunk step against holding still, overall and in contact.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -16,7 +20,7 @@ use std::path::{Path, PathBuf};
 use plotters::style::RGBColor;
 use serde::{Deserialize, Serialize};
 use tactalign_data::recording::ObjectCategory;
-use tactalign_models::eval::policy::{ObjectResult, PolicyEvaluation, Rollout};
+use tactalign_models::eval::policy::{ObjectResult, OpenLoop, PolicyEvaluation, Rollout, StepErrors};
 use tactalign_models::fs::write_atomic;
 use tactalign_models::policy::Variant;
 use tactalign_sim::tasks::Task;
@@ -379,6 +383,80 @@ pub fn policy_report(
     write_atomic(&json_path, (json + "\n").as_bytes())?;
     let md = dir.join("policy.md");
     std::fs::write(&md, markdown(&report, &plots)).map_err(|source| ReportError::Io { source, path: md.clone() })?;
+    Ok(md)
+}
+
+/// Chunk steps shown in `open_loop.md`: the first, the last executed, and a few
+/// further ones up to the chunk's end.
+fn shown_steps(executed: usize, chunk: usize) -> Vec<usize> {
+    let mut steps: Vec<usize> =
+        [0, executed.saturating_sub(1), 7, 15, chunk.saturating_sub(1)].into_iter().filter(|&j| j < chunk).collect();
+    steps.sort_unstable();
+    steps.dedup();
+    steps
+}
+
+fn step_cells(errors: &StepErrors, steps: &[usize]) -> String {
+    steps
+        .iter()
+        .map(|&j| {
+            let p = errors.position_mm.get(j).copied().unwrap_or(f64::NAN);
+            match errors.rotation_rad.get(j) {
+                Some(r) => format!("{p:.2} mm / {r:.3} rad"),
+                None => format!("{p:.2} mm"),
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" | ")
+}
+
+/// Merges `results` (policy name, open-loop errors) into `dir/open_loop.json`
+/// and rewrites `open_loop.md`; returns the Markdown path.
+pub fn open_loop_report(dir: &Path, results: &[(String, OpenLoop)]) -> Result<PathBuf, ReportError> {
+    std::fs::create_dir_all(dir).map_err(|source| ReportError::Io { source, path: dir.into() })?;
+    let json_path = dir.join("open_loop.json");
+    let mut all: BTreeMap<String, OpenLoop> = match std::fs::read_to_string(&json_path) {
+        Ok(text) => {
+            serde_json::from_str(&text).map_err(|source| ReportError::Json { source, path: json_path.clone() })?
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => BTreeMap::new(),
+        Err(source) => return Err(ReportError::Io { source, path: json_path }),
+    };
+    all.extend(results.iter().cloned());
+    let json =
+        serde_json::to_string_pretty(&all).map_err(|source| ReportError::Json { source, path: json_path.clone() })?;
+    write_atomic(&json_path, (json + "\n").as_bytes())?;
+    let mut s = String::from(
+        "# Open-loop action error\n\nRecorded robot demonstrations replayed through each policy: at every \
+         control period, the predicted chunk against the actions the demonstrator took next, per chunk step \
+         (position of the commanded fingertip in mm, wrist rotation in rad), beside holding still (the \
+         demonstrator's own motion over those steps). In contact: control periods where some fingertip \
+         touches.\n",
+    );
+    for (name, r) in &all {
+        let steps = shown_steps(r.executed, r.policy.count.len());
+        let header: Vec<String> = steps.iter().map(|j| format!("step {}", j + 1)).collect();
+        let _ = write!(
+            s,
+            "\n## {name} ({} {}, {} episodes, {} executed per chunk)\n\n| | {} |\n|---|{}\n",
+            r.task,
+            r.variant,
+            r.episodes,
+            r.executed,
+            header.join(" | "),
+            "---:|".repeat(steps.len())
+        );
+        for (label, errors) in [
+            ("policy", &r.policy),
+            ("holding still", &r.hold),
+            ("policy, in contact", &r.policy_contact),
+            ("holding still, in contact", &r.hold_contact),
+        ] {
+            let _ = writeln!(s, "| {label} | {} |", step_cells(errors, &steps));
+        }
+    }
+    let md = dir.join("open_loop.md");
+    std::fs::write(&md, s).map_err(|source| ReportError::Io { source, path: md.clone() })?;
     Ok(md)
 }
 

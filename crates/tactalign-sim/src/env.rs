@@ -7,7 +7,10 @@
 //! `Env::step` applies one action (SPEC 1.6 action space, robot base frame) for one
 //! control period (`1 / Task::control_hz`) and returns the robot's observations at
 //! 100 fps over that period, in the datasets' form: raw tactile counts
-//! `[K * 30 * 3]`, fingertip positions `[K * 3]`, wrist pose `[6]`.
+//! `[K * 30 * 3]`, fingertip positions `[K * 3]`, wrist pose `[6]`, and the
+//! simulator's ground truth, which a real robot does not observe: the object pose
+//! `[6]` and the fingertips' contact forces `[K * 3]` (for privileged policies, the
+//! diagnosis of `docs/notes/policies.md`).
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -32,6 +35,10 @@ pub struct Frame {
     pub fingertip_pos: Vec<f32>,
     /// Wrist position (m) and rotation vector (rad), `[6]`.
     pub wrist_pose: [f32; 6],
+    /// Object position (m) and rotation vector (rad), `[6]`; NaN where unknown.
+    pub object_pose: [f32; 6],
+    /// Contact force per fingertip, newtons, sensor frame, `[K * 3]`; NaN where unknown.
+    pub force: Vec<f32>,
 }
 
 /// Why an environment could not be made or stepped.
@@ -174,7 +181,15 @@ impl Env {
             .collect();
         let (wrist, rotation) = self.last_command.targets(self.scene.placements(), 1.0).wrist;
         let r = (rotation * self.hand.wrist_offset).to_scaled_axis();
-        Frame { tactile, fingertip_pos, wrist_pose: [wrist.x, wrist.y, wrist.z, r.x, r.y, r.z] }
+        let force =
+            contacts.iter().flat_map(|c| [c.force_sensor_n.x, c.force_sensor_n.y, c.force_sensor_n.z]).collect();
+        Frame {
+            tactile,
+            fingertip_pos,
+            wrist_pose: [wrist.x, wrist.y, wrist.z, r.x, r.y, r.z],
+            object_pose: self.object_pose(),
+            force,
+        }
     }
 
     /// Whether the task has succeeded.

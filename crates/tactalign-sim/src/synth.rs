@@ -88,6 +88,11 @@ pub struct SynthConfig {
     pub force_frames: usize,
     /// Episodes per collection session (the skin's baseline is recorded per session).
     pub episodes_per_session: usize,
+    /// Record the object pose in every task demonstration, not only in the
+    /// alignment set's (false, every preset's, as the paper: poses are estimated for
+    /// the alignment demonstrations alone). For privileged diagnosis policies.
+    #[serde(default)]
+    pub object_pose_everywhere: bool,
 }
 
 impl SynthConfig {
@@ -111,6 +116,7 @@ impl SynthConfig {
             play_s,
             force_frames,
             episodes_per_session: 10,
+            object_pose_everywhere: false,
         }
     }
 }
@@ -367,8 +373,8 @@ pub fn synth(
                     progress(&format!("{task} demos ({embodiment}, {})", object.name), kept.len(), wanted);
                     // Object poses are estimated only for the alignment demonstrations
                     // (paper Sec. "Problem Statement"); elsewhere they are unknown (NaN).
-                    let pose_known =
-                        object.category == ObjectCategory::SeenByBoth && cfg.alignment_tasks.contains(&task);
+                    let pose_known = cfg.object_pose_everywhere
+                        || (object.category == ObjectCategory::SeenByBoth && cfg.alignment_tasks.contains(&task));
                     let choice = SceneChoice::Task(task, object);
                     let demo = run_episode(&hw, &mut sessions, choice, pose_known, &mut rng)?;
                     if demo.recording.success && !demo.recording.columns.tactile.is_empty() {

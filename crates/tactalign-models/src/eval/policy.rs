@@ -7,15 +7,25 @@
 //! time limit; success is the scene's test at the end. Seeds depend only on the
 //! object and the rollout number, so every variant meets the same initial
 //! conditions.
+//!
+//! [`open_loop`] measures a policy without closing the loop: recorded robot
+//! demonstrations are replayed frame by frame through the same [`PolicyRunner`],
+//! and at every control period the chunk it predicts is compared with the actions
+//! the demonstrator took next, per chunk step, beside the error of holding still
+//! (the size of the demonstrator's motion over those steps).
 
+use std::path::Path;
+
+use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
-use tactalign_data::recording::ObjectCategory;
-use tactalign_sim::env::{Env, Frame};
+use tactalign_data::recording::{Dataset, Embodiment, FrameArray, ObjectCategory};
+use tactalign_sim::env::{Env, Frame, ROBOT_FPS};
 use tactalign_sim::objects::{ObjectSpec, objects_of};
 use tactalign_sim::tasks::Task;
 
 use crate::encoder::Encoder;
 use crate::error::{ModelError, Result};
+use crate::policy::data::frame_stride;
 use crate::policy::runner::PolicyRunner;
 use crate::policy::{Policy, Variant};
 
@@ -94,12 +104,23 @@ fn record(trace: &mut RolloutTrace, env: &Env, frame: &Frame, baseline: &[f32], 
     trace.tactile_norm.push(norms);
 }
 
-/// Runs `policy` once on `object` with environment seed `seed`.
-pub fn rollout(policy: &Policy, encoder: Option<&Encoder>, object: &ObjectSpec, seed: u64) -> Result<Rollout> {
+/// Runs `policy` once on `object` with environment seed `seed`, with temporal
+/// ensembling of weight decay `ensemble` if given
+/// ([`PolicyRunner::with_temporal_ensemble`]).
+pub fn rollout(
+    policy: &Policy,
+    encoder: Option<&Encoder>,
+    object: &ObjectSpec,
+    seed: u64,
+    ensemble: Option<f32>,
+) -> Result<Rollout> {
     let task = policy.spec.task;
     let mut env = Env::reset(task, object, seed).map_err(|e| env_error(&e))?;
     let baseline = env.baseline().to_vec();
     let mut runner = PolicyRunner::new(policy, encoder, &baseline)?;
+    if let Some(m) = ensemble {
+        runner = runner.with_temporal_ensemble(m)?;
+    }
     let mut trace = RolloutTrace::default();
     let first = env.observe();
     runner.observe(&first)?;
@@ -149,45 +170,61 @@ pub fn rollout_seed(seed: u64, o: usize, i: usize) -> u64 {
     seed.wrapping_mul(1_000_003).wrapping_add((o * 1000 + i) as u64)
 }
 
-/// `rollouts` rollouts of `policy` on every object of its task; `progress(done,
-/// total)` after each.
+/// Which rollouts to run: `rollouts` per object of the given categories, seeded
+/// by `seed` ([`rollout_seed`]).
+#[derive(Debug, Clone, Copy)]
+pub struct RolloutPlan<'a> {
+    /// Rollouts per object.
+    pub rollouts: usize,
+    /// Seed of the initial conditions.
+    pub seed: u64,
+    /// Object categories rolled out (all three for the paper's tables).
+    pub categories: &'a [ObjectCategory],
+    /// Temporal ensembling's weight decay, if on (policies only; the scripted
+    /// demonstrator ignores it).
+    pub temporal_ensemble: Option<f32>,
+}
+
+/// [`RolloutPlan::rollouts`] rollouts of `policy` on every object of its task in
+/// the plan's categories; `progress(done, total)` after each.
 pub fn evaluate_policy(
     policy: &Policy,
     encoder: Option<&Encoder>,
-    rollouts: usize,
-    seed: u64,
+    plan: RolloutPlan<'_>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<PolicyEvaluation> {
-    let (objects, examples) = evaluate(policy.spec.task, rollouts, seed, progress, &mut |object, seed| {
-        rollout(policy, encoder, object, seed)
+    let (objects, examples) = evaluate(policy.spec.task, plan, progress, &mut |object, seed| {
+        rollout(policy, encoder, object, seed, plan.temporal_ensemble)
     })?;
     Ok(PolicyEvaluation { task: policy.spec.task, variant: policy.spec.variant, objects, examples })
 }
 
-/// [`rollout_expert`] on every object of `task`, seeded as [`evaluate_policy`].
+/// [`rollout_expert`] on the plan's objects of `task`, seeded as [`evaluate_policy`].
 pub fn evaluate_expert(
     task: Task,
-    rollouts: usize,
-    seed: u64,
+    plan: RolloutPlan<'_>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Vec<ObjectResult>> {
-    Ok(evaluate(task, rollouts, seed, progress, &mut |object, seed| rollout_expert(task, object, seed))?.0)
+    Ok(evaluate(task, plan, progress, &mut |object, seed| rollout_expert(task, object, seed))?.0)
 }
 
 type RolloutFn<'a> = dyn FnMut(&ObjectSpec, u64) -> Result<Rollout> + 'a;
 
 fn evaluate(
     task: Task,
-    rollouts: usize,
-    seed: u64,
+    plan: RolloutPlan<'_>,
     progress: &mut dyn FnMut(usize, usize),
     run: &mut RolloutFn<'_>,
 ) -> Result<(Vec<ObjectResult>, Vec<Rollout>)> {
-    let objects: Vec<&ObjectSpec> = objects_of(task).collect();
+    let RolloutPlan { rollouts, seed, categories, .. } = plan;
+    // Object numbers `o` count every object of the task, so that a category's
+    // rollouts have the same seeds whichever categories are run.
+    let objects: Vec<(usize, &ObjectSpec)> =
+        objects_of(task).enumerate().filter(|(_, o)| categories.contains(&o.category)).collect();
     let total = objects.len() * rollouts;
     let mut results = Vec::new();
     let mut examples: Vec<Rollout> = Vec::new();
-    for (o, object) in objects.iter().enumerate() {
+    for (n, &(o, object)) in objects.iter().enumerate() {
         let mut successes = 0;
         for i in 0..rollouts {
             let r = run(object, rollout_seed(seed, o, i))?;
@@ -195,7 +232,7 @@ fn evaluate(
             if !examples.iter().any(|e| e.success == r.success) {
                 examples.push(r);
             }
-            progress(o * rollouts + i + 1, total);
+            progress(n * rollouts + i + 1, total);
         }
         results.push(ObjectResult {
             object: object.name.into(),
@@ -206,4 +243,173 @@ fn evaluate(
         });
     }
     Ok((results, examples))
+}
+
+/// Errors of predicted actions per chunk step, summed with their counts.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepErrors {
+    /// Per chunk step `j`: mean distance between the predicted and the recorded
+    /// position targets, millimetres (wrist tasks: the index fingertip; light bulb:
+    /// the mean over the four fingertips).
+    pub position_mm: Vec<f64>,
+    /// Per chunk step: mean angle between the predicted and the recorded wrist
+    /// rotations, radians (empty for the light bulb).
+    pub rotation_rad: Vec<f64>,
+    /// Per chunk step: predictions compared (steps past an episode's end are not).
+    pub count: Vec<usize>,
+}
+
+impl StepErrors {
+    fn new(chunk: usize, wrist: bool) -> Self {
+        Self {
+            position_mm: vec![0.0; chunk],
+            rotation_rad: if wrist { vec![0.0; chunk] } else { Vec::new() },
+            count: vec![0; chunk],
+        }
+    }
+
+    fn add(&mut self, j: usize, task: Task, predicted: &[f32], recorded: &[f32]) {
+        let (p, r) = action_error(task, predicted, recorded);
+        self.position_mm[j] += p;
+        if let (Some(sum), Some(r)) = (self.rotation_rad.get_mut(j), r) {
+            *sum += r;
+        }
+        self.count[j] += 1;
+    }
+
+    fn finish(mut self) -> Self {
+        for (j, &n) in self.count.iter().enumerate() {
+            let n = n.max(1) as f64;
+            self.position_mm[j] /= n;
+            if let Some(r) = self.rotation_rad.get_mut(j) {
+                *r /= n;
+            }
+        }
+        self
+    }
+}
+
+/// Position error (mm) and, for wrist tasks, rotation error (rad) of one action.
+fn action_error(task: Task, predicted: &[f32], recorded: &[f32]) -> (f64, Option<f64>) {
+    let positions = if task.has_wrist() { 3 } else { predicted.len() };
+    let tips = positions / 3;
+    let position = (0..tips)
+        .map(|k| Vec3::from_slice(&predicted[3 * k..]).distance(Vec3::from_slice(&recorded[3 * k..])))
+        .sum::<f32>()
+        / tips.max(1) as f32;
+    let rotation = task.has_wrist().then(|| {
+        let q = |v: &[f32]| Quat::from_scaled_axis(Vec3::from_slice(&v[3..6]));
+        f64::from(q(predicted).angle_between(q(recorded)))
+    });
+    (f64::from(position) * 1e3, rotation)
+}
+
+/// A policy's open-loop action error on recorded demonstrations ([`open_loop`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OpenLoop {
+    /// The task.
+    pub task: Task,
+    /// The variant.
+    pub variant: Variant,
+    /// Episodes replayed.
+    pub episodes: usize,
+    /// Actions executed per chunk in rollouts (the steps that matter most).
+    pub executed: usize,
+    /// The policy's errors, every control period.
+    pub policy: StepErrors,
+    /// Holding still: the action at `t` for the whole chunk (the demonstrator's
+    /// motion over `j` periods).
+    pub hold: StepErrors,
+    /// The policy's errors at control periods in contact (some fingertip's skin norm
+    /// at or over the sensor's contact threshold).
+    pub policy_contact: StepErrors,
+    /// Holding still, in contact: the size of the corrective motions the
+    /// demonstrator makes while touching (search, push regulation).
+    pub hold_contact: StepErrors,
+}
+
+/// Replays the robot demonstrations of the policy's task in `dataset` (read from
+/// `path`; held-out episodes, such as a benchmark of another seed) through a
+/// [`PolicyRunner`] and compares the chunk it predicts at every control period
+/// with the recorded actions (see the module docs).
+pub fn open_loop(policy: &Policy, encoder: Option<&Encoder>, dataset: &Dataset, path: &Path) -> Result<OpenLoop> {
+    let task = policy.spec.task;
+    let spec = dataset.spec();
+    let refuse = |reason: String| Err(ModelError::Input { reason, path: path.into() });
+    if spec.embodiment != Embodiment::Robot || spec.fps != ROBOT_FPS {
+        return refuse(format!(
+            "meta/info.json: open-loop replay needs robot recordings at {ROBOT_FPS} fps, got {} at {} fps",
+            spec.embodiment, spec.fps
+        ));
+    }
+    if spec.action_names != task.action_names() {
+        return refuse(format!("meta/info.json: action names {:?} are not the {task} task's", spec.action_names));
+    }
+    let (chunk, a, wrist) = (policy.spec.policy.chunk, spec.action_dim(), task.has_wrist());
+    let stride = frame_stride(spec.fps, task.control_hz());
+    let threshold = spec.sensor.contact_threshold;
+    let per_finger = spec.sensor.values_per_finger();
+    let mut out = OpenLoop {
+        task,
+        variant: policy.spec.variant,
+        episodes: 0,
+        executed: task.actions_per_chunk(),
+        policy: StepErrors::new(chunk, wrist),
+        hold: StepErrors::new(chunk, wrist),
+        policy_contact: StepErrors::new(chunk, wrist),
+        hold_contact: StepErrors::new(chunk, wrist),
+    };
+    for (e, episode) in dataset.episodes().iter().enumerate().filter(|(_, e)| e.meta().task == task.name()) {
+        let Some(baseline) = episode.meta().session_baseline.as_deref() else {
+            return refuse(format!("meta/episodes: episode {e} has no session_baseline"));
+        };
+        let mut runner = PolicyRunner::new(policy, encoder, baseline)?;
+        let c = episode.columns();
+        let row = |array: &FrameArray, t: usize| array.row(t).unwrap_or_default().to_vec();
+        for t in 0..episode.len() {
+            let pose = |array: &FrameArray| array.row(t).and_then(|r| r.try_into().ok()).unwrap_or([f32::NAN; 6]);
+            let frame = Frame {
+                tactile: row(&c.tactile, t),
+                fingertip_pos: row(&c.fingertip_pos, t),
+                wrist_pose: pose(&c.wrist_pose),
+                object_pose: pose(&c.object_pose),
+                force: row(&c.force, t),
+            };
+            runner.observe(&frame).map_err(|err| ModelError::Input {
+                reason: format!("episode {e} frame {t}: {err}"),
+                path: path.into(),
+            })?;
+            if !t.is_multiple_of(stride) {
+                continue;
+            }
+            let predicted = runner.chunk()?;
+            let contact = frame
+                .tactile
+                .chunks_exact(per_finger)
+                .zip(baseline.chunks_exact(per_finger))
+                .any(|(v, b)| v.iter().zip(b).map(|(v, b)| (v - b).powi(2)).sum::<f32>().sqrt() >= threshold);
+            let now = row(&c.action, t);
+            for j in 0..chunk {
+                let Some(recorded) = c.action.row(t + j * stride) else { break };
+                let guess = &predicted[j * a..(j + 1) * a];
+                out.policy.add(j, task, guess, recorded);
+                out.hold.add(j, task, &now, recorded);
+                if contact {
+                    out.policy_contact.add(j, task, guess, recorded);
+                    out.hold_contact.add(j, task, &now, recorded);
+                }
+            }
+        }
+        out.episodes += 1;
+    }
+    if out.episodes == 0 {
+        return refuse(format!("meta/episodes: no episode of task {task}"));
+    }
+    Ok(OpenLoop {
+        policy: out.policy.finish(),
+        hold: out.hold.finish(),
+        policy_contact: out.policy_contact.finish(),
+        hold_contact: out.hold_contact.finish(),
+        ..out
+    })
 }

@@ -34,6 +34,18 @@ pub struct PolicyConfig {
     /// at the control rate in their own time, as the paper).
     #[serde(default)]
     pub retime_human: bool,
+    /// Whether the policy also reads what only the simulator knows: the object
+    /// pose `[6]` and the true contact force of each of its fingertips `[F * 3]`, of
+    /// the current frame, appended to its proprioception (false, every preset's).
+    /// For diagnosis only (the learnability ladder of `docs/notes/policies.md`): a
+    /// real robot observes neither.
+    #[serde(default)]
+    pub privileged: bool,
+    /// Whether a tactile variant reads its tactile latents (true, every preset's;
+    /// false: proprioception only, so that a robot-only policy can be measured
+    /// without touch, the ladder's lowest rung).
+    #[serde(default = "reads_touch")]
+    pub tactile: bool,
     /// Transformer width.
     pub d_model: usize,
     /// Attention heads.
@@ -59,6 +71,10 @@ fn current_frame_only() -> usize {
     1
 }
 
+fn reads_touch() -> bool {
+    true
+}
+
 impl PolicyConfig {
     /// The named preset.
     pub fn preset(preset: Preset) -> Self {
@@ -80,6 +96,8 @@ impl PolicyConfig {
             history: 1,
             relative_actions: false,
             retime_human: false,
+            privileged: false,
+            tactile: true,
             d_model: 64,
             n_heads: 4,
             ff_mult: 4,

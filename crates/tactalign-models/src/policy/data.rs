@@ -6,7 +6,9 @@
 //!   positions `[F * 3]` and, for wrist tasks, the wrist rotation vector `[3]`
 //!   (the light bulb's wrist stays still: positions only); with a history of `H`
 //!   frames, the proprioception of `t, t - s, .., t - (H - 1) s` (edge-padded at
-//!   the episode's start), newest first;
+//!   the episode's start), newest first; for privileged policies
+//!   (`policy.privileged`) then the object pose `[6]` and the fingertips' true
+//!   contact forces `[F * 3]` at `t` ([`privileged_dim`]);
 //! - actions at `t, t + s, .., t + (C - 1) s`, where `s = fps / control_hz` frames
 //!   is one control period (human 3, robot 10 at 10 Hz), so that a chunk spans the
 //!   same time for both embodiments; steps past the episode's end repeat its last
@@ -73,6 +75,20 @@ impl Samples {
 /// wrist rotation vector's 3 for wrist tasks.
 pub fn proprio_dim(task: Task, fingers: usize) -> usize {
     fingers * 3 + if task.has_wrist() { 3 } else { 0 }
+}
+
+/// Width of the privileged observation for `fingers` fingertips: the object
+/// pose `[6]` (m, rad) and their contact forces `[F * 3]` (N, sensor frame).
+pub fn privileged_dim(fingers: usize) -> usize {
+    6 + 3 * fingers
+}
+
+/// The privileged observation ([`privileged_dim`]) of one frame: `object_pose`
+/// `[6]` and the forces of the fingertips at sensor `slots` in `force` `[K * 3]`.
+pub fn privileged_state(object_pose: &[f32], force: &[f32], slots: &[usize]) -> Vec<f32> {
+    let mut out = object_pose[..6].to_vec();
+    out.extend(slots.iter().flat_map(|&k| force[3 * k..3 * k + 3].iter().copied()));
+    out
 }
 
 /// How one embodiment's demonstrations are carried onto the robot's.
@@ -338,9 +354,27 @@ pub fn samples(
                 (hand_state(task, positions, slots, &wrist), hand_state(task, positions, &action_slots, &wrist))
             })
             .unzip();
+        let columns = episode.columns();
         for (t, hand) in current.iter().enumerate() {
             for past in history_frames(t, history, stride) {
                 out.proprio.extend_from_slice(&proprio[past]);
+            }
+            if cfg.privileged {
+                let state = privileged_state(
+                    columns.object_pose.row(t).unwrap_or_default(),
+                    columns.force.row(t).unwrap_or_default(),
+                    slots,
+                );
+                if state.iter().any(|v| !v.is_finite()) {
+                    return Err(ModelError::Input {
+                        reason: format!(
+                            "episode {e} frame {t}: observation.object_pose or observation.force is unknown (NaN); \
+                             a privileged policy needs both on every frame (`tactalign synth --object-pose-everywhere`)"
+                        ),
+                        path: source.path.into(),
+                    });
+                }
+                out.proprio.extend(state);
             }
             if let Some(rows) = &rows {
                 rows.push(e, t, slots, &mut out.tactile)?;

@@ -35,7 +35,8 @@ use crate::fs::read_json;
 use crate::norm::Standardizer;
 use crate::policy::act::{Act, ActBatch, ActDims};
 use crate::policy::data::{
-    Retarget, Samples, Source, finger_slots, mean_wrist_rotation, pace, proprio_dim, samples, to_absolute, wrist_shift,
+    Retarget, Samples, Source, finger_slots, mean_wrist_rotation, pace, privileged_dim, proprio_dim, samples,
+    to_absolute, wrist_shift,
 };
 use crate::train::{Batches, fit, gather_rows};
 
@@ -145,7 +146,8 @@ pub struct PolicySpec {
     /// Tactile latent dimension `d`; 0 without tactile input.
     pub latent_dim: usize,
     /// Proprioception width `P`: `H * (F * 3)`, plus `H * 3` for wrist tasks
-    /// (`H`, the history, is `policy.history`).
+    /// (`H`, the history, is `policy.history`), plus `6 + F * 3` for a privileged
+    /// policy ([`data::privileged_dim`]).
     pub proprio_dim: usize,
     /// Quaternion `[x, y, z, w]` right-multiplied onto human wrist rotations.
     pub wrist_shift: [f32; 4],
@@ -211,7 +213,8 @@ pub struct PolicyInputs<'a> {
     pub robot_encoder: Option<&'a Path>,
 }
 
-fn check_inputs(inputs: &PolicyInputs<'_>, variant: Variant, run: &Path) -> Result<()> {
+fn check_inputs(inputs: &PolicyInputs<'_>, variant: Variant, cfg: &PolicyConfig, run: &Path) -> Result<()> {
+    let tactile = variant.uses_tactile() && cfg.tactile;
     let refuse = |reason: String| Err(ModelError::Input { reason, path: run.into() });
     if inputs.human.is_some() != variant.uses_human() {
         return refuse(format!("the {variant} variant {} human demonstrations", need(variant.uses_human())));
@@ -220,8 +223,10 @@ fn check_inputs(inputs: &PolicyInputs<'_>, variant: Variant, run: &Path) -> Resu
         return refuse("no demonstrations given".into());
     }
     for source in [inputs.robot, inputs.human].into_iter().flatten() {
-        if source.latents.is_some() != variant.uses_tactile() {
-            return refuse(format!("the {variant} variant {} tactile latents", need(variant.uses_tactile())));
+        if source.latents.is_some() != tactile {
+            let without =
+                if variant.uses_tactile() && !cfg.tactile { " without touch (policy.tactile false)" } else { "" };
+            return refuse(format!("the {variant} variant{without} {} tactile latents", need(tactile)));
         }
     }
     if let (Some((r, _)), Some((h, path))) =
@@ -269,7 +274,7 @@ pub fn train_policy(
     device: &Device,
 ) -> Result<Policy> {
     cfg.validate()?;
-    check_inputs(inputs, variant, run)?;
+    check_inputs(inputs, variant, cfg, run)?;
     let human = match (inputs.human, inputs.robot) {
         (Some(h), Some(r)) => Retarget {
             shift: if task.has_wrist() {
@@ -308,7 +313,7 @@ pub fn train_policy(
     let first = main.dataset.spec();
     let latent_dim = main.latents.map_or(0, |(l, _)| l.dim);
     let dims = ActDims {
-        proprio: cfg.history * proprio_dim(task, fingers.len()),
+        proprio: observed_dim(cfg, task, fingers.len()),
         fingers: if latent_dim > 0 { fingers.len() } else { 0 },
         latent: latent_dim,
         action: first.action_dim(),
@@ -391,14 +396,15 @@ impl Policy {
         let spec: PolicySpec = read_json(&dir.join(CONFIG_FILE))?;
         spec.policy.validate()?;
         let per_frame = proprio_dim(spec.task, spec.fingers.len());
-        if spec.proprio_dim != spec.policy.history * per_frame {
+        if spec.proprio_dim != observed_dim(&spec.policy, spec.task, spec.fingers.len()) {
             return Err(ModelError::Input {
                 reason: format!(
-                    "proprio_dim {} is not policy.history {} x {per_frame} (the {} fingertips' positions{})",
+                    "proprio_dim {} is not policy.history {} x {per_frame} (the {} fingertips' positions{}){}",
                     spec.proprio_dim,
                     spec.policy.history,
                     spec.fingers.len(),
-                    if spec.task.has_wrist() { " and the wrist rotation" } else { "" }
+                    if spec.task.has_wrist() { " and the wrist rotation" } else { "" },
+                    if spec.policy.privileged { " plus the privileged object pose and forces" } else { "" }
                 ),
                 path: dir.join(CONFIG_FILE),
             });
@@ -440,7 +446,8 @@ impl Policy {
 
     /// The chunk of `C` absolute actions `(C, A)` row-major for one observation:
     /// `proprio` `[P]` (the policy's fingertip positions, the wrist rotation vector
-    /// for wrist tasks, of each history frame newest first), for tactile policies
+    /// for wrist tasks, of each history frame newest first; then, for a privileged
+    /// policy, [`data::privileged_state`]), for tactile policies
     /// their latents `[F * d]`, and `current` `[A]`, where the hand is now in action
     /// space ([`data::hand_state`] of the [`data::action_fingers`]; what relative
     /// actions are added to).
@@ -464,6 +471,11 @@ impl Policy {
         }
         chunk
     }
+}
+
+/// Width of the policy's proprioception input `P` (see [`PolicySpec::proprio_dim`]).
+fn observed_dim(cfg: &PolicyConfig, task: Task, fingers: usize) -> usize {
+    cfg.history * proprio_dim(task, fingers) + if cfg.privileged { privileged_dim(fingers) } else { 0 }
 }
 
 /// Columns of the action statistics for `A`-dimensional actions: `A`, or `C * A`

@@ -7,6 +7,13 @@
 //! rate: when the chunk queue is empty it encodes the windows of the policy's
 //! fingertips, runs the policy and queues the first `actions_per_chunk` actions
 //! of the chunk (SPEC 1.6: pivoting 4, insertion 2, lid closing 8, light bulb 12).
+//! A privileged policy (`policy.privileged`) also reads the frame's object pose
+//! and contact forces, which only the simulator provides.
+//!
+//! With temporal ensembling ([`PolicyRunner::with_temporal_ensemble`], ACT's
+//! remedy for jerky chunk boundaries) the policy runs at every control step
+//! instead, and the action is the weighted mean of what every chunk still in
+//! reach predicted for this step, `exp(-m * i)` for the `i`-th oldest.
 
 use std::collections::VecDeque;
 
@@ -17,7 +24,7 @@ use tactalign_sim::env::Frame;
 use crate::encoder::Encoder;
 use crate::error::{ModelError, Result};
 use crate::policy::Policy;
-use crate::policy::data::{action_fingers, frame_stride, hand_state, history_frames, slots_of};
+use crate::policy::data::{action_fingers, frame_stride, hand_state, history_frames, privileged_state, slots_of};
 
 /// A policy running on one robot, with its tactile history and chunk queue.
 pub struct PolicyRunner<'a> {
@@ -41,7 +48,14 @@ pub struct PolicyRunner<'a> {
     proprio_frames: usize,
     /// Frames per control period.
     stride: usize,
+    /// The newest frame's privileged observation, for a privileged policy.
+    privileged: Vec<f32>,
     queue: VecDeque<Vec<f32>>,
+    /// Temporal ensembling's weight decay `m`, if on.
+    ensemble: Option<f32>,
+    /// With ensembling: each chunk's actions for the steps still ahead, oldest
+    /// chunk first, each `[A]`.
+    predictions: VecDeque<VecDeque<Vec<f32>>>,
 }
 
 impl<'a> PolicyRunner<'a> {
@@ -101,8 +115,25 @@ impl<'a> PolicyRunner<'a> {
             proprio: VecDeque::new(),
             proprio_frames: (policy.spec.policy.history - 1) * stride + 1,
             stride,
+            privileged: Vec::new(),
             queue: VecDeque::new(),
+            ensemble: None,
+            predictions: VecDeque::new(),
         })
+    }
+
+    /// Temporal ensembling with weight decay `m` (ACT's 0.01; larger trusts the
+    /// newest chunk more): the policy runs at every control step and the action is
+    /// the mean of every overlapping chunk's prediction for the step, weighted
+    /// `exp(-m * i)` with `i = 0` the oldest. Wrist rotation vectors are averaged as
+    /// vectors (the chunks' rotations for one step lie close together). `m` must
+    /// be finite and non-negative.
+    pub fn with_temporal_ensemble(mut self, m: f32) -> Result<Self> {
+        if !(m.is_finite() && m >= 0.0) {
+            return Err(ModelError::config("temporal_ensemble", m, "must be finite and non-negative"));
+        }
+        self.ensemble = Some(m);
+        Ok(self)
     }
 
     /// Takes one raw frame (every frame the skin reports).
@@ -132,6 +163,16 @@ impl<'a> PolicyRunner<'a> {
             self.proprio.pop_front();
         }
         self.proprio.push_back(proprio);
+        if self.policy.spec.policy.privileged {
+            check("force", frame.force.len(), frame.fingertip_pos.len())?;
+            self.privileged = privileged_state(&frame.object_pose, &frame.force, &self.slots);
+            if self.privileged.iter().any(|v| !v.is_finite()) {
+                return Err(ModelError::Observation {
+                    field: "object_pose",
+                    reason: "a privileged policy needs the object pose and the contact forces (NaN given)".into(),
+                });
+            }
+        }
         Ok(())
     }
 
@@ -141,13 +182,32 @@ impl<'a> PolicyRunner<'a> {
         if self.history.is_empty() {
             return Err(ModelError::Observation { field: "frame", reason: "no frame observed yet".into() });
         }
+        if let Some(m) = self.ensemble {
+            return self.ensembled(m);
+        }
         if self.queue.is_empty() {
-            let chunk = self.infer();
+            let chunk = self.chunk()?;
             let a = self.policy.spec.action_names.len();
             let execute = self.policy.spec.task.actions_per_chunk();
             self.queue.extend(chunk.chunks_exact(a).take(execute).map(<[f32]>::to_vec));
         }
         Ok(self.queue.pop_front().unwrap_or_default())
+    }
+
+    fn ensembled(&mut self, m: f32) -> Result<Vec<f32>> {
+        let a = self.policy.spec.action_names.len();
+        let chunk = self.chunk()?;
+        self.predictions.push_back(chunk.chunks_exact(a).map(<[f32]>::to_vec).collect());
+        let (mut sum, mut total) = (vec![0.0f32; a], 0.0f32);
+        for (i, actions) in self.predictions.iter_mut().enumerate() {
+            if let Some(action) = actions.pop_front() {
+                let w = (-m * i as f32).exp();
+                sum.iter_mut().zip(&action).for_each(|(s, v)| *s += w * v);
+                total += w;
+            }
+        }
+        self.predictions.retain(|p| !p.is_empty());
+        Ok(sum.into_iter().map(|s| s / total.max(f32::MIN_POSITIVE)).collect())
     }
 
     /// [`Self::observe`] then [`Self::next_action`].
@@ -162,9 +222,17 @@ impl<'a> PolicyRunner<'a> {
         self.history.clear();
         self.proprio.clear();
         self.queue.clear();
+        self.predictions.clear();
+        self.privileged.clear();
     }
 
-    fn infer(&self) -> Vec<f32> {
+    /// The whole chunk of `C` absolute actions `(C, A)` row-major that the policy
+    /// predicts from the frames observed so far, leaving the queue alone (what
+    /// [`Self::next_action`] queues the first actions of; open-loop evaluation).
+    pub fn chunk(&self) -> Result<Vec<f32>> {
+        if self.history.is_empty() {
+            return Err(ModelError::Observation { field: "frame", reason: "no frame observed yet".into() });
+        }
         let tactile = self.encoder.map(|encoder| {
             let mut windows = Windows::new(self.window, self.per_finger);
             // Edge padding at the start of an episode, as in training.
@@ -181,9 +249,104 @@ impl<'a> PolicyRunner<'a> {
         // history reaches back before the episode (edge padding, as in training).
         let newest = self.proprio.len() - 1;
         let policy = &self.policy.spec.policy;
-        let proprio: Vec<f32> = history_frames(newest, policy.history, self.stride as f64)
+        let mut proprio: Vec<f32> = history_frames(newest, policy.history, self.stride as f64)
             .flat_map(|i| self.proprio[i].iter().copied())
             .collect();
-        self.policy.act(&proprio, tactile.as_deref(), &self.current)
+        proprio.extend_from_slice(&self.privileged);
+        Ok(self.policy.act(&proprio, tactile.as_deref(), &self.current))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::tensor::Device;
+    use tactalign_data::Preset;
+    use tactalign_data::recording::Finger;
+    use tactalign_sim::tasks::Task;
+
+    use super::*;
+    use crate::norm::Standardizer;
+    use crate::policy::{PolicyConfig, PolicyNorm, PolicySpec, Variant};
+
+    fn identity(width: usize) -> Standardizer {
+        Standardizer { mean: vec![0.0; width], std: vec![1.0; width] }
+    }
+
+    /// An untrained proprioception-only insertion policy reading all four fingertips.
+    fn policy() -> Policy {
+        let task = Task::Insertion;
+        let actions = task.action_names();
+        let spec = PolicySpec {
+            task,
+            variant: Variant::RobotOnly,
+            action_names: actions.clone(),
+            fingers: Finger::ALL.to_vec(),
+            latent_dim: 0,
+            proprio_dim: 15,
+            wrist_shift: [0.0, 0.0, 0.0, 1.0],
+            human_pace: 1.0,
+            robot_encoder: None,
+            robot_sensor: Some(SensorLayout::skin()),
+            inputs: Vec::new(),
+            samples: Default::default(),
+            policy: PolicyConfig { tactile: false, ..PolicyConfig::preset(Preset::Tiny) },
+        };
+        let norm = PolicyNorm { proprio: identity(15), tactile: None, action: identity(actions.len()) };
+        Policy::init(spec, norm, &Device::flex())
+    }
+
+    fn frame() -> Frame {
+        Frame {
+            tactile: vec![100.0; 4 * 30 * 3],
+            fingertip_pos: (0..12).map(|i| 0.01 * i as f32).collect(),
+            wrist_pose: [0.0, 0.0, 0.2, 0.0, 0.1, 0.0],
+            object_pose: [f32::NAN; 6],
+            force: vec![f32::NAN; 12],
+        }
+    }
+
+    #[test]
+    fn the_queue_executes_the_first_actions_of_one_chunk() {
+        let policy = policy();
+        let mut runner = PolicyRunner::new(&policy, None, &[100.0; 360]).unwrap();
+        runner.observe(&frame()).unwrap();
+        let chunk = runner.chunk().unwrap();
+        let a = policy.spec.action_names.len();
+        for j in 0..Task::Insertion.actions_per_chunk() {
+            assert_eq!(runner.next_action().unwrap(), chunk[j * a..(j + 1) * a]);
+        }
+    }
+
+    #[test]
+    fn temporal_ensembling_weights_the_oldest_chunk_first() {
+        // The same frame every step, so every chunk is the same: the ensembled
+        // action at step k is sum_i w_i chunk[k - i] / sum_i w_i, w_i = exp(-m i),
+        // with i = 0 the chunk predicted k steps ago.
+        let (policy, m) = (policy(), 0.5f32);
+        let mut runner = PolicyRunner::new(&policy, None, &[100.0; 360]).unwrap().with_temporal_ensemble(m).unwrap();
+        runner.observe(&frame()).unwrap();
+        let chunk = runner.chunk().unwrap();
+        let a = policy.spec.action_names.len();
+        for k in 0..5 {
+            let action = runner.next_action().unwrap();
+            let weights: Vec<f32> = (0..=k).map(|i| (-m * i as f32).exp()).collect();
+            for (d, value) in action.iter().enumerate() {
+                let expected: f32 =
+                    weights.iter().enumerate().map(|(i, w)| w * chunk[(k - i) * a + d]).sum::<f32>()
+                        / weights.iter().sum::<f32>();
+                assert!((value - expected).abs() < 1e-5, "step {k}: {action:?}");
+            }
+        }
+        let bad = PolicyRunner::new(&policy, None, &[100.0; 360]).unwrap().with_temporal_ensemble(f32::NAN);
+        assert!(bad.is_err());
+    }
+
+    #[test]
+    fn a_privileged_policy_refuses_frames_without_ground_truth() {
+        let mut policy = policy();
+        policy.spec.policy.privileged = true;
+        let mut runner = PolicyRunner::new(&policy, None, &[100.0; 360]).unwrap();
+        let err = runner.observe(&frame()).unwrap_err().to_string();
+        assert!(err.contains("object_pose"), "{err}");
     }
 }
