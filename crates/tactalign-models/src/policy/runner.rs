@@ -331,9 +331,8 @@ mod tests {
             let action = runner.next_action().unwrap();
             let weights: Vec<f32> = (0..=k).map(|i| (-m * i as f32).exp()).collect();
             for (d, value) in action.iter().enumerate() {
-                let expected: f32 =
-                    weights.iter().enumerate().map(|(i, w)| w * chunk[(k - i) * a + d]).sum::<f32>()
-                        / weights.iter().sum::<f32>();
+                let expected: f32 = weights.iter().enumerate().map(|(i, w)| w * chunk[(k - i) * a + d]).sum::<f32>()
+                    / weights.iter().sum::<f32>();
                 assert!((value - expected).abs() < 1e-5, "step {k}: {action:?}");
             }
         }

@@ -29,10 +29,11 @@
 //!    current position (out by [`MatePlan::pitch_m`] per turn), so the search
 //!    direction is a function of the hand's position alone, not of the time since
 //!    contact;
-//! 4. when support vanishes (the part dropped into place), push down until support
-//!    rises again: seated (hold, let go, draw back), or jammed before the seating depth
-//!    (a cocked part, support back before the depth): back up to the search's press
-//!    and search on along the spiral from where the hand is.
+//! 4. when support falls, stop and feel; when it has vanished (the part dropped into
+//!    place), push down until support rises again: seated (hold, let go, draw back), or
+//!    jammed before the seating depth (a cocked part, support back before the depth):
+//!    back up to the search's press and search on along the spiral from where the hand
+//!    is.
 
 use rapier3d::math::{Rotation, Vector};
 use rapier3d::prelude::*;
@@ -293,7 +294,10 @@ impl MateExpert {
                 } else {
                     self.low_since = None;
                 }
-                if self.phase == Phase::Search {
+                // Support going: hold still until the drop is confirmed (at a 10 Hz
+                // control rate the spiral would otherwise drag a part that has begun
+                // to drop 1 mm past the hole before the next look).
+                if self.phase == Phase::Search && self.low_since.is_none() {
                     let (x, y) = spiral_step(&p, self.mate.x - p.aim.x, self.mate.y - p.aim.y, dt);
                     self.mate = Vector::new(p.aim.x + x, p.aim.y + y, search_z(self.contact_z));
                 }
