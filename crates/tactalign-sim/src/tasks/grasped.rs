@@ -12,28 +12,15 @@
 //! again at the end: both ends of an episode are free of contact, as the glove's
 //! baseline needs (SPEC 1.1).
 //!
-//! **The demonstrator** searches by feel, as a person wearing the glove does: every
-//! decision it takes is triggered by what its fingers feel, and every motion is a
-//! function of where its hand is, so that a policy that observes touch and
-//! proprioception can infer what it does next. Its *load* is the weight the
+//! **The demonstrator** works from what its fingers feel. Its *load* is the weight the
 //! fingertips carry, `-Σ F_z` of their contact forces (N); *support* is the load before
-//! contact minus the load now, the force the counterpart pushes back with. The rule:
-//!
-//! 1. lift the part off its holder;
-//! 2. carry its mating point over the counterpart's *nominal* place
-//!    ([`MatePlan::aim`]: the middle of the range where the counterpart stands, the
-//!    same every episode; the counterpart's true place is not known to it) and lower
-//!    it until support appears (contact with the counterpart's face);
-//! 3. search with a light press along the Archimedean spiral through where the part
-//!    is, about the nominal place: each step moves along the spiral's tangent at the
-//!    current position (out by [`MatePlan::pitch_m`] per turn), so the search
-//!    direction is a function of the hand's position alone, not of the time since
-//!    contact;
-//! 4. when support falls, stop and feel; when it has vanished (the part dropped into
-//!    place), push down until support rises again: seated (hold, let go, draw back), or
-//!    jammed before the seating depth (a cocked part, support back before the depth):
-//!    back up to the search's press and search on along the spiral from where the hand
-//!    is.
+//! contact minus the load now, the force the counterpart pushes back with. It lifts the
+//! part off its holder, carries its mating point over where it believes the counterpart
+//! is (a few millimetres off), lowers it until support appears (contact), searches along
+//! a spiral with a light press until support vanishes (the part dropped into place),
+//! pushes down until support rises again (seated), holds, lets go and draws back. A jam
+//! before the seating depth (a cocked part) makes it lift clear and come down again where
+//! it was.
 
 use rapier3d::math::{Rotation, Vector};
 use rapier3d::prelude::*;
@@ -101,9 +88,8 @@ pub struct MatePlan {
     pub start: Vector,
     /// How high the part is lifted off its holder before it is carried, metres.
     pub lift_m: f32,
-    /// The counterpart's nominal place, the middle of the range it is placed in
-    /// (x, y; the same every episode), and the height of its face (z), metres: the
-    /// approach heads there and the search spirals about it.
+    /// Where the demonstrator believes the counterpart is: its axis (x, y) and the
+    /// height of its face (z), metres.
     pub aim: Vector,
     /// Lateral approach speed, m/s; the descent runs at half of it.
     pub speed: f32,
@@ -115,8 +101,7 @@ pub struct MatePlan {
     pub pitch_m: f32,
     /// Speed along the spiral, m/s.
     pub search_speed: f32,
-    /// Largest spiral radius, metres: the search goes no further out (it covers the
-    /// counterpart's placement range).
+    /// Largest spiral radius before it starts over, metres.
     pub search_radius_m: f32,
     /// How far past first contact the part seats, metres.
     pub seat_depth_m: f32,
@@ -164,10 +149,14 @@ pub struct MateExpert {
     phase: Phase,
     /// The commanded mating point, metres.
     mate: Vector,
+    /// Where the approach heads (x, y), metres.
+    aim: Vector,
     last_t: f64,
     /// Load before contact: running sum and count.
     load_before: (f32, u32),
     contact_z: f32,
+    spiral_centre: Vector,
+    theta: f32,
     /// Approaching: the part hung free (no support) since the approach began.
     free: bool,
     /// Whether the face was touched (`contact_z` holds its height).
@@ -181,24 +170,8 @@ pub struct MateExpert {
 const CONTACT_N: f32 = 0.25;
 /// Support above the press by this much means the part seated or jammed, newtons.
 const SEAT_N: f32 = 0.8;
-
-/// One step of `dt` seconds at the plan's search speed along the Archimedean
-/// spiral `r = b * phi + const` (`b` = pitch / 2 pi) through `(x, y)`, metres from the
-/// spiral's centre, outwards and counter-clockwise, up to the search radius: the
-/// spiral's arc per radian is `sqrt(b^2 + r^2)`, so the step turns by
-/// `speed * dt / sqrt(b^2 + r^2)`. Exact for any `dt`: the same path at 300 Hz and
-/// at a policy's 10 Hz.
-fn spiral_step(p: &MatePlan, x: f32, y: f32, dt: f32) -> (f32, f32) {
-    let b = p.pitch_m / std::f32::consts::TAU;
-    let (r, phi) = (x.hypot(y), y.atan2(x));
-    if r >= p.search_radius_m {
-        return (x, y);
-    }
-    let turn = p.search_speed * dt / b.hypot(r);
-    let r = (r + b * turn).min(p.search_radius_m);
-    let phi = phi + turn;
-    (r * phi.cos(), r * phi.sin())
-}
+/// Lift after a jam, metres.
+const LIFT_M: f32 = 0.004;
 
 impl MateExpert {
     /// A demonstrator following `plan`.
@@ -207,9 +180,12 @@ impl MateExpert {
             plan,
             phase: Phase::Grasp,
             mate: plan.start,
+            aim: plan.aim,
             last_t: 0.0,
             load_before: (0.0, 0),
             contact_z: plan.start.z,
+            spiral_centre: plan.aim,
+            theta: 0.0,
             free: false,
             touched: false,
             armed: false,
@@ -260,13 +236,14 @@ impl MateExpert {
             Phase::Approach => {
                 // Contact counts once the part hung free since the approach began.
                 self.free |= support < 0.5 * CONTACT_N;
-                let to_aim = Vector::new(p.aim.x - self.mate.x, p.aim.y - self.mate.y, 0.0);
+                let to_aim = Vector::new(self.aim.x - self.mate.x, self.aim.y - self.mate.y, 0.0);
                 if n >= 2 && self.free && support > CONTACT_N {
-                    // The face's height is the first contact's.
+                    // The face's height is the first contact's; a retry keeps it.
                     if !self.touched {
                         self.contact_z = self.mate.z;
                         self.touched = true;
                     }
+                    self.spiral_centre = Vector::new(self.mate.x, self.mate.y, 0.0);
                     // Contact far below the face: the part went straight in and seated.
                     let seated = self.mate.z < p.aim.z - 0.5 * p.seat_depth_m;
                     self.phase = if seated { Phase::Hold(t_s) } else { Phase::Search };
@@ -294,12 +271,16 @@ impl MateExpert {
                 } else {
                     self.low_since = None;
                 }
-                // Support going: hold still until the drop is confirmed (at a 10 Hz
-                // control rate the spiral would otherwise drag a part that has begun
-                // to drop 1 mm past the hole before the next look).
-                if self.phase == Phase::Search && self.low_since.is_none() {
-                    let (x, y) = spiral_step(&p, self.mate.x - p.aim.x, self.mate.y - p.aim.y, dt);
-                    self.mate = Vector::new(p.aim.x + x, p.aim.y + y, search_z(self.contact_z));
+                if self.phase == Phase::Search {
+                    let r = p.pitch_m * self.theta / std::f32::consts::TAU;
+                    self.theta += p.search_speed * dt / r.max(0.001);
+                    if r > p.search_radius_m {
+                        self.theta = 0.0;
+                    }
+                    let r = p.pitch_m * self.theta / std::f32::consts::TAU;
+                    let c = self.spiral_centre;
+                    self.mate =
+                        Vector::new(c.x + r * self.theta.cos(), c.y + r * self.theta.sin(), search_z(self.contact_z));
                 }
             }
             Phase::Insert => {
@@ -308,11 +289,14 @@ impl MateExpert {
                     if depth >= 0.9 * p.seat_depth_m {
                         self.phase = Phase::Hold(t_s);
                     } else {
-                        // Jammed part-way (cocked): back up to the search's press
-                        // and search on along the spiral.
-                        self.mate.z = search_z(self.contact_z);
+                        // Jammed part-way (cocked): lift clear and come down again
+                        // here, searching anew.
+                        self.mate.z = self.contact_z + LIFT_M;
+                        self.aim = self.mate;
+                        self.theta = 0.0;
                         self.armed = false;
-                        self.phase = Phase::Search;
+                        self.free = false;
+                        self.phase = Phase::Approach;
                     }
                 } else if depth < p.seat_depth_m + 0.006 {
                     self.mate.z -= 0.5 * p.speed * dt;
@@ -338,60 +322,5 @@ impl MateExpert {
         }
         (self.phase != Phase::Done)
             .then(|| WristCommand { index_pos: self.mate - p.mate_offset, rotation: Rotation::IDENTITY })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use std::f32::consts::{PI, TAU};
-
-    use super::*;
-
-    fn plan() -> MatePlan {
-        MatePlan {
-            mate_offset: Vector::ZERO,
-            start: Vector::ZERO,
-            lift_m: 0.01,
-            aim: Vector::ZERO,
-            speed: 0.02,
-            press_n: 0.5,
-            grip_stiffness: 1000.0,
-            pitch_m: 0.0012,
-            search_speed: 0.008,
-            search_radius_m: 0.0085,
-            seat_depth_m: 0.016,
-            hold_s: 0.4,
-        }
-    }
-
-    /// Steps from 1 mm off the centre for `seconds`: the radius reached and the
-    /// angle turned (unwrapped).
-    fn search(dt: f32, seconds: f32) -> (f32, f32) {
-        let p = plan();
-        let (mut x, mut y, mut turned) = (0.001f32, 0.0f32, 0.0f32);
-        for _ in 0..(seconds / dt).round() as usize {
-            let (nx, ny) = spiral_step(&p, x, y, dt);
-            turned += (ny.atan2(nx) - y.atan2(x) + PI).rem_euclid(TAU) - PI;
-            (x, y) = (nx, ny);
-        }
-        (x.hypot(y), turned)
-    }
-
-    #[test]
-    fn the_search_stays_on_one_spiral_at_any_control_rate() {
-        let b = plan().pitch_m / TAU;
-        let (fine, coarse) = (search(1.0 / 300.0, 3.0), search(0.1, 3.0));
-        for (r, turned) in [fine, coarse] {
-            // Out by the pitch per turn, from where it started.
-            assert!((r - (0.001 + b * turned)).abs() < 1e-6, "{r} {turned}");
-        }
-        // About the same way along it at 10 Hz as at 300 Hz.
-        assert!((coarse.1 / fine.1 - 1.0).abs() < 0.1, "{fine:?} {coarse:?}");
-    }
-
-    #[test]
-    fn the_search_goes_no_further_than_its_radius() {
-        let (r, _) = search(0.1, 60.0);
-        assert!(r <= plan().search_radius_m + 1e-6, "{r}");
     }
 }

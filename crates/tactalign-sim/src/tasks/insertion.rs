@@ -116,19 +116,19 @@ impl Insertion {
         let (placements, index_target) = grip_placements(&grip, INDEX_SLOT, hand);
 
         let tip = Vector::new(centre.x, centre.y, tip_z);
+        let aim_error = 0.0015 + 0.0025 * v;
+        let (a, rho) = (uniform(rng, 0.0, std::f32::consts::TAU), aim_error * uniform(rng, 0.0, 1.0).sqrt());
         let plan = MatePlan {
             mate_offset: tip - index_target,
             start: tip,
             lift_m: 0.01,
-            // The middle of the hole's placement range; z: the outlet's face.
-            aim: Vector::new(0.0, 0.0, OUTLET_TOP_M),
+            aim: hole + Vector::new(rho * a.cos(), rho * a.sin(), 0.0), // z: the outlet's face
             speed: hand.speed * uniform(rng, 0.02 - 0.004 * v, 0.026 + 0.004 * v),
             press_n: uniform(rng, 0.4, 0.5 + 0.3 * v),
             grip_stiffness: 3.0 * hand.tip.stiffness_n_per_m,
             pitch_m: 0.0012,
             search_speed: hand.speed * uniform(rng, 0.007, 0.009 + 0.002 * v),
-            // The farthest hole is 7.1 mm from the middle of its range.
-            search_radius_m: 0.0085,
+            search_radius_m: 0.007,
             seat_depth_m: 2.0 * pz,
             hold_s: 0.4,
         };

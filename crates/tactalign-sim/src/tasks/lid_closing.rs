@@ -124,19 +124,19 @@ impl LidClosing {
         let (placements, index_target) = grip_placements(&grip, INDEX_SLOT, hand);
 
         let rim = Vector::new(centre.x, centre.y, rim_z);
+        let aim_error = 0.0015 + 0.0025 * v;
+        let (a, rho) = (uniform(rng, 0.0, std::f32::consts::TAU), aim_error * uniform(rng, 0.0, 1.0).sqrt());
         let plan = MatePlan {
             mate_offset: rim - index_target,
             start: rim,
             lift_m: SKIRT_HEIGHT_M + 0.008,
-            // The middle of the bottle's placement range; z: the neck's rim.
-            aim: Vector::new(0.0, 0.0, neck.z),
+            aim: neck + Vector::new(rho * a.cos(), rho * a.sin(), 0.0), // z: the neck's rim
             speed: hand.speed * uniform(rng, 0.02 - 0.004 * v, 0.026 + 0.004 * v),
             press_n: uniform(rng, 0.4, 0.5 + 0.3 * v),
             grip_stiffness: 4.0 * hand.tip.stiffness_n_per_m,
-            pitch_m: 0.002,
-            search_speed: hand.speed * uniform(rng, 0.011, 0.013 + 0.002 * v),
-            // The farthest neck is 7.1 mm from the middle of its range.
-            search_radius_m: 0.0085,
+            pitch_m: 0.0015,
+            search_speed: hand.speed * uniform(rng, 0.007, 0.009 + 0.002 * v),
+            search_radius_m: 0.007,
             seat_depth_m: SKIRT_HEIGHT_M,
             hold_s: 0.4,
         };
