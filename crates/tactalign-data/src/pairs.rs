@@ -49,7 +49,7 @@
 //! Why not kiddo's k-d tree: at 100 fps most frame-to-frame motions are below
 //! the pose noise, so their directions are noise, and a group's features
 //! spread over about ten dimensions. A Euclidean radius query over 25,000 such
-//! transitions visits most of the tree's leaves (README "Pair search": kiddo
+//! transitions visits most of the tree's leaves (`docs/notes/pair-search.md`: kiddo
 //! took 66.6 s on the benchmark). The boxes here bound `S` itself, term by
 //! term, which prunes more than the Euclidean ball that holds `S <= b`; on the
 //! 10^6 benchmark a query block screens a fifth of its group's runs.

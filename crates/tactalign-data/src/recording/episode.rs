@@ -137,7 +137,7 @@ impl DatasetSpec {
 }
 
 /// What is known about one episode beyond its frames (stored as extra columns of
-/// `meta/episodes/*.parquet`, see the README).
+/// `meta/episodes/*.parquet`, see `docs/guide.md`, "Bring your own data").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeMeta {
     /// Task name (`pivoting`, `insertion`, `lid_closing`, `light_bulb`, or your own).

@@ -15,7 +15,7 @@
 //! unrelated, so in robot units the glove latents sit about 140 away from the
 //! robot's, whose own structure is at the scale of 0.1: standardising both
 //! sides with the robot's statistics alone made the network spend itself on
-//! that offset and blur the robot side's fine structure (README, "Alignment").
+//! that offset and blur the robot side's fine structure (`docs/notes/alignment-2d.md`).
 //!
 //! **Reflow** (optional, SPEC 1.5; Liu et al., "Flow straight and fast"): a
 //! second flow trained, from the first one's weights, on the coupling
