@@ -344,6 +344,15 @@ fn rollout_plot(path: &Path, eval: &PolicyEvaluation, r: &Rollout) -> Result<(),
     Ok(())
 }
 
+/// The report already at `path` (evaluations accumulate), or an empty one.
+fn read_or_default<T: Default + serde::de::DeserializeOwned>(path: &Path) -> Result<T, ReportError> {
+    match std::fs::read_to_string(path) {
+        Ok(text) => serde_json::from_str(&text).map_err(|source| ReportError::Json { source, path: path.into() }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(T::default()),
+        Err(source) => Err(ReportError::Io { source, path: path.into() }),
+    }
+}
+
 /// Merges `evals` (and the scripted demonstrator's `reference` results per task)
 /// into `dir/policy.json`, rewrites `policy.md` and draws one plot per example
 /// rollout; returns the Markdown path.
@@ -354,13 +363,7 @@ pub fn policy_report(
 ) -> Result<PathBuf, ReportError> {
     std::fs::create_dir_all(dir).map_err(|source| ReportError::Io { source, path: dir.into() })?;
     let json_path = dir.join("policy.json");
-    let mut report: PolicyReport = match std::fs::read_to_string(&json_path) {
-        Ok(text) => {
-            serde_json::from_str(&text).map_err(|source| ReportError::Json { source, path: json_path.clone() })?
-        }
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => PolicyReport::default(),
-        Err(source) => return Err(ReportError::Io { source, path: json_path }),
-    };
+    let mut report: PolicyReport = read_or_default(&json_path)?;
     report.insert(evals);
     for eval in evals {
         for r in &eval.examples {
@@ -415,13 +418,7 @@ fn step_cells(errors: &StepErrors, steps: &[usize]) -> String {
 pub fn open_loop_report(dir: &Path, results: &[(String, OpenLoop)]) -> Result<PathBuf, ReportError> {
     std::fs::create_dir_all(dir).map_err(|source| ReportError::Io { source, path: dir.into() })?;
     let json_path = dir.join("open_loop.json");
-    let mut all: BTreeMap<String, OpenLoop> = match std::fs::read_to_string(&json_path) {
-        Ok(text) => {
-            serde_json::from_str(&text).map_err(|source| ReportError::Json { source, path: json_path.clone() })?
-        }
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => BTreeMap::new(),
-        Err(source) => return Err(ReportError::Io { source, path: json_path }),
-    };
+    let mut all: BTreeMap<String, OpenLoop> = read_or_default(&json_path)?;
     all.extend(results.iter().cloned());
     let json =
         serde_json::to_string_pretty(&all).map_err(|source| ReportError::Json { source, path: json_path.clone() })?;

@@ -179,9 +179,6 @@ impl<'a> PolicyRunner<'a> {
     /// The next action `[A]`; runs the encoder and the policy when the queue is empty.
     /// Call [`Self::observe`] at least once first.
     pub fn next_action(&mut self) -> Result<Vec<f32>> {
-        if self.history.is_empty() {
-            return Err(ModelError::Observation { field: "frame", reason: "no frame observed yet".into() });
-        }
         if let Some(m) = self.ensemble {
             return self.ensembled(m);
         }
