@@ -34,7 +34,7 @@ use tactalign_models::probe::ProbeConfig;
 use tactalign_models::train::TrainConfig;
 use tactalign_models::{Backend, device};
 use tactalign_report::alignment::AlignmentPlots;
-use tactalign_sim::synth::{MANIFEST, Manifest, Preset, SynthConfig, synth};
+use tactalign_sim::synth::{MANIFEST, Manifest, Preset, Role, SynthConfig, synth};
 use tactalign_sim::tasks::Task;
 
 /// Training allocates and frees activations of megabytes every step; mimalloc
@@ -42,6 +42,12 @@ use tactalign_sim::tasks::Task;
 /// time (about a tenth of a flow training step at batch 4,096).
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+/// A count flag's parser: `1..=max`, so that a size past any real run is refused
+/// before anything is allocated.
+fn count(max: u64) -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::new().range(1..=max)
+}
 
 /// Force-labelled recordings of both embodiments with their encoders: a force
 /// probe trained on robot latents is applied to glove latents, raw and aligned.
@@ -159,10 +165,10 @@ enum Command {
         #[arg(long, default_value = "robot")]
         embodiment: Embodiment,
         /// Number of episodes.
-        #[arg(long, default_value_t = 4)]
+        #[arg(long, default_value_t = 4, value_parser = count(10_000))]
         episodes: usize,
         /// Frames per episode.
-        #[arg(long, default_value_t = 200)]
+        #[arg(long, default_value_t = 200, value_parser = count(100_000))]
         frames: usize,
         /// Random seed; the same seed writes the same bytes.
         #[arg(long, default_value_t = 0)]
@@ -227,7 +233,7 @@ enum Command {
         #[arg(long, default_value = "default")]
         preset: Preset,
         /// Seeded probe runs per input.
-        #[arg(long, default_value_t = 5)]
+        #[arg(long, default_value_t = 5, value_parser = count(1_000))]
         seeds: usize,
         /// `cpu` or `cuda`.
         #[arg(long, default_value = "cpu")]
@@ -250,7 +256,7 @@ enum Command {
         #[arg(long, default_value_t = 1.0)]
         lambda: f64,
         /// Robot transitions kept per human transition.
-        #[arg(long, default_value_t = 3)]
+        #[arg(long, default_value_t = 3, value_parser = count(1_000))]
         n_nearest: usize,
         /// Largest similarity kept.
         #[arg(long, default_value_t = 2.0)]
@@ -306,7 +312,7 @@ enum Command {
         out: PathBuf,
         /// Euler steps (default: the flow's own, 100 at the default preset); fewer
         /// is faster, see `report/alignment.md` for what it costs.
-        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000))]
         steps: Option<u64>,
         /// `cpu` or `cuda`.
         #[arg(long, default_value = "cpu")]
@@ -332,10 +338,10 @@ enum Command {
         #[arg(long)]
         report: PathBuf,
         /// Points per side in each EMD subsample.
-        #[arg(long, default_value_t = 1000)]
+        #[arg(long, default_value_t = 1000, value_parser = count(10_000))]
         samples: usize,
         /// Seeded subsamples averaged (and seeded force-probe runs).
-        #[arg(long, default_value_t = 5)]
+        #[arg(long, default_value_t = 5, value_parser = count(1_000))]
         seeds: usize,
         /// The 2-D embedding of the plots and of the 2-D EMD: `umap` (as the
         /// paper) or `pca`.
@@ -431,7 +437,7 @@ enum Command {
         #[arg(long)]
         report: PathBuf,
         /// Rollouts per object.
-        #[arg(long, default_value_t = 10)]
+        #[arg(long, default_value_t = 10, value_parser = count(100_000))]
         rollouts: usize,
         /// Seed of the rollouts' initial conditions (the same for every policy).
         #[arg(long, default_value_t = 0)]
@@ -496,7 +502,7 @@ struct RunArgs {
     #[arg(long, default_value = "default")]
     preset: Preset,
     /// Override the preset's number of optimizer steps.
-    #[arg(long)]
+    #[arg(long, value_parser = count(tactalign_models::limits::MAX_STEPS as u64))]
     steps: Option<usize>,
     /// Seed of initialisation and of every step's randomness.
     #[arg(long, default_value_t = 0)]
@@ -524,12 +530,11 @@ impl RunArgs {
 /// The `play` and `alignment` recordings of `embodiment` in a benchmark directory.
 fn encoder_recordings(dir: &Path, embodiment: Embodiment) -> anyhow::Result<Vec<PathBuf>> {
     let path = dir.join(MANIFEST);
-    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-    let manifest: Manifest = serde_json::from_str(&text).with_context(|| format!("invalid {}", path.display()))?;
+    let manifest = read_manifest(dir)?;
     let paths: Vec<PathBuf> = manifest
         .datasets
         .iter()
-        .filter(|d| d.embodiment == embodiment && (d.role == "play" || d.role == "alignment"))
+        .filter(|d| d.embodiment == embodiment && matches!(d.role, Role::Play | Role::Alignment))
         .map(|d| dir.join(&d.path))
         .collect();
     anyhow::ensure!(!paths.is_empty(), "{} lists no play or alignment recordings of the {embodiment}", path.display());
@@ -607,7 +612,6 @@ fn eval_encoder_command(
     seeds: usize,
     backend: Backend,
 ) -> anyhow::Result<()> {
-    anyhow::ensure!(seeds > 0, "--seeds must be at least 1");
     let model = Encoder::load(encoder, &device(backend)?)
         .with_context(|| format!("cannot load the encoder {}", encoder.display()))?;
     let data = read_dataset(dataset).with_context(|| format!("cannot read dataset {}", dataset.display()))?;
@@ -838,9 +842,7 @@ fn print_alignment(w: &mut impl Write, result: &AlignmentReport) -> anyhow::Resu
 }
 
 fn read_manifest(dir: &Path) -> anyhow::Result<Manifest> {
-    let path = dir.join(MANIFEST);
-    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("invalid {}", path.display()))
+    Ok(Manifest::read(dir)?)
 }
 
 /// The `cotrain` recording of `task` by `embodiment` a benchmark directory's
@@ -849,7 +851,7 @@ fn find_cotrain(dir: &Path, task: Task, embodiment: Embodiment) -> anyhow::Resul
     Ok(read_manifest(dir)?
         .datasets
         .iter()
-        .find(|d| d.role == "cotrain" && d.embodiment == embodiment && d.task.as_deref() == Some(task.name()))
+        .find(|d| d.role == Role::Cotrain && d.embodiment == embodiment && d.task.as_deref() == Some(task.name()))
         .map(|d| dir.join(&d.path)))
 }
 
@@ -1168,7 +1170,10 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             synth_command(w, &cfg, preset, seed, &out, overwrite)
         }
         Command::Sample { embodiment, episodes, frames, seed, out, overwrite } => {
-            anyhow::ensure!(episodes > 0 && frames > 0, "--episodes and --frames must be positive");
+            anyhow::ensure!(
+                episodes * frames <= 10_000_000,
+                "--episodes {episodes} x --frames {frames} is more than the 10,000,000 frames a sample dataset may have"
+            );
             let dataset = sample_dataset(embodiment, episodes, frames, seed)?;
             write_dataset(&dataset, &out, &WriteOptions { overwrite, ..WriteOptions::default() })
                 .with_context(|| format!("cannot write dataset {}", out.display()))?;

@@ -29,7 +29,7 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Parser;
 use tactalign_data::recording::Embodiment;
-use tactalign_sim::synth::{MANIFEST, Manifest, Preset};
+use tactalign_sim::synth::{MANIFEST, Manifest, Preset, Role};
 
 use crate::{Cli, read_manifest, run};
 
@@ -94,7 +94,7 @@ fn s(path: &Path) -> &str {
 }
 
 /// The dataset of `role` and `embodiment` (and `task`) a manifest lists.
-fn find(manifest: &Manifest, dir: &Path, role: &str, embodiment: Embodiment, task: Option<&str>) -> Option<PathBuf> {
+fn find(manifest: &Manifest, dir: &Path, role: Role, embodiment: Embodiment, task: Option<&str>) -> Option<PathBuf> {
     manifest
         .datasets
         .iter()
@@ -120,14 +120,14 @@ fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Resu
     }
     for (e, encoder) in [Embodiment::Human, Embodiment::Robot].into_iter().zip(&encoders) {
         let name = e.to_string();
-        if let Some(f) = find(manifest, data, "force", e, None) {
+        if let Some(f) = find(manifest, data, Role::Force, e, None) {
             let a =
                 ["eval-encoder", "--encoder", s(encoder), "--dataset", s(&f), "--preset", p, "--report", s(&report)];
             list.push(stage(report.join(format!("encoder_{name}.json")), &a).reading(&[encoder]));
             force.extend([format!("--{name}-force"), s(&f).to_string()]);
             force.extend([format!("--{name}-encoder"), s(encoder).to_string()]);
         }
-        let alignment = find(manifest, data, "alignment", e, None)
+        let alignment = find(manifest, data, Role::Alignment, e, None)
             .with_context(|| format!("{} lists no alignment recording of the {name}", data.join(MANIFEST).display()))?;
         let latents = lat.join(format!("alignment_{name}.safetensors"));
         let a = ["encode", "--encoder", s(encoder), "--dataset", s(&alignment), "--out", s(&latents)];
@@ -187,7 +187,7 @@ fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &P
     let (lat, p) = (out.join("latents"), preset.as_str());
     let robot_encoder = out.join("encoder_robot");
     let mut tasks: Vec<&str> = Vec::new();
-    for task in manifest.datasets.iter().filter(|d| d.role == "cotrain").filter_map(|d| d.task.as_deref()) {
+    for task in manifest.datasets.iter().filter(|d| d.role == Role::Cotrain).filter_map(|d| d.task.as_deref()) {
         if !tasks.contains(&task) {
             tasks.push(task);
         }
@@ -195,7 +195,7 @@ fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &P
     let mut list = Vec::new();
     let (mut evaluated, mut policies): (Vec<String>, Vec<PathBuf>) = (vec!["eval-policy".into()], Vec::new());
     for task in tasks {
-        let recording = |e| find(manifest, data, "cotrain", e, Some(task));
+        let recording = |e| find(manifest, data, Role::Cotrain, e, Some(task));
         let Some(human) = recording(Embodiment::Human) else { continue };
         let robot = recording(Embodiment::Robot);
         let latents = |tag: &str| lat.join(format!("cotrain_{task}_{tag}.safetensors"));
@@ -419,8 +419,8 @@ mod tests {
     /// What each stage of a benchmark run with policies waits for, as
     /// `command output` lines.
     fn waits() -> Vec<(String, Vec<String>)> {
-        let entry = |role: &str, embodiment, task: Option<&str>| ManifestEntry {
-            role: role.into(),
+        let entry = |role: Role, embodiment, task: Option<&str>| ManifestEntry {
+            role,
             embodiment,
             task: task.map(Into::into),
             path: format!("{role}_{embodiment}"),
@@ -429,19 +429,19 @@ mod tests {
         };
         let mut datasets = Vec::new();
         for e in [Embodiment::Human, Embodiment::Robot] {
-            datasets.extend([entry("alignment", e, None), entry("force", e, None)]);
+            datasets.extend([entry(Role::Alignment, e, None), entry(Role::Force, e, None)]);
         }
         // Light bulb: human demonstrations only.
         datasets.extend([
-            entry("cotrain", Embodiment::Human, Some("pivoting")),
-            entry("cotrain", Embodiment::Robot, Some("pivoting")),
+            entry(Role::Cotrain, Embodiment::Human, Some("pivoting")),
+            entry(Role::Cotrain, Embodiment::Robot, Some("pivoting")),
         ]);
-        datasets.push(entry("cotrain", Embodiment::Human, Some("light_bulb")));
+        datasets.push(entry(Role::Cotrain, Embodiment::Human, Some("light_bulb")));
         let manifest = Manifest {
             format_version: 1,
             preset: "tiny".into(),
             seed: 0,
-            config: SynthConfig::preset(Preset::Tiny),
+            config: Some(SynthConfig::preset(Preset::Tiny)),
             datasets,
             demonstrator_success: Vec::new(),
         };

@@ -25,10 +25,11 @@ use std::path::{Path, PathBuf};
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use burn::store::{ModuleRecord, ModuleSnapshot, SafetensorsStore};
+use safetensors::tensor::{Dtype, SafeTensors};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ModelError, Result};
-use crate::fs::{create_dir, read_json, write_atomic, write_json};
+use crate::fs::{MAX_TENSOR_FILE_BYTES, create_dir, read_file, read_json, write_atomic, write_json};
 
 /// `<run>/checkpoints`.
 pub const CHECKPOINTS_DIR: &str = "checkpoints";
@@ -68,8 +69,29 @@ pub fn last_checkpoint(run: &Path) -> Result<Option<(usize, PathBuf)>> {
         return Ok(None);
     }
     let target = std::fs::read_link(&link).map_err(ModelError::io("reading link", &link))?;
-    let dir = run.join(CHECKPOINTS_DIR).join(target);
-    let step: TrainingStep = read_json(&dir.join(TRAINING_STATE_DIR).join(STEP_FILE))?;
+    // `last` names a sibling checkpoint of this run, never a path out of it.
+    let named = target.to_str().and_then(|t| (t.len() == 6).then(|| t.parse::<usize>().ok()).flatten());
+    let Some(named) = named else {
+        return Err(ModelError::Input {
+            reason: format!(
+                "points at {:?}; it must name a checkpoint of this run (six digits, for example 000500)",
+                target.display()
+            ),
+            path: link,
+        });
+    };
+    let dir = run.join(CHECKPOINTS_DIR).join(&target);
+    if std::fs::symlink_metadata(&dir).map(|m| !m.is_dir()).unwrap_or(true) {
+        return Err(ModelError::Input { reason: "not a checkpoint directory of this run".into(), path: dir });
+    }
+    let step_file = dir.join(TRAINING_STATE_DIR).join(STEP_FILE);
+    let step: TrainingStep = read_json(&step_file)?;
+    if step.step != named {
+        return Err(ModelError::Input {
+            reason: format!("step {} in a checkpoint named {}", step.step, target.display()),
+            path: step_file,
+        });
+    }
     Ok(Some((step.step, dir)))
 }
 
@@ -96,10 +118,32 @@ pub fn resolve_pretrained(path: &Path) -> Result<PathBuf> {
 /// The weights of `model` as safetensors bytes, tensors named by module path.
 /// The header holds one metadata entry, so that the same weights give the same
 /// bytes (burn's default entries sit in a hash map of random order).
+/// Weights holding NaN or infinity are refused, so that no checkpoint of a diverged
+/// run is written.
 pub fn weights_bytes<M: Module>(model: &M, path: &Path) -> Result<Vec<u8>> {
     let mut store = SafetensorsStore::from_bytes(None).clear_metadata().metadata("producer", "tactalign");
     model.save_into(&mut store).map_err(|e| record_err(e, path))?;
-    store.get_bytes().map_err(|e| record_err(e, path))
+    let bytes = store.get_bytes().map_err(|e| record_err(e, path))?;
+    check_weights(&bytes, path)?;
+    Ok(bytes)
+}
+
+/// Refuses safetensors `bytes` unless every tensor is float32 and finite, naming
+/// the tensor: weights of another dtype would be converted silently or fail inside
+/// a matrix product, and non-finite ones would turn every output into NaN.
+pub fn check_weights(bytes: &[u8], path: &Path) -> Result<()> {
+    let bad = |reason: String| ModelError::Input { reason, path: path.into() };
+    let file = SafeTensors::deserialize(bytes).map_err(|e| bad(format!("not a safetensors file: {e}")))?;
+    for (name, tensor) in file.iter() {
+        if tensor.dtype() != Dtype::F32 {
+            return Err(bad(format!("tensor {name:?} is {:?}, expected F32 weights", tensor.dtype())));
+        }
+        let values = tensor.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+        if let Some((i, v)) = values.enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(bad(format!("tensor {name:?} holds {v} at element {i}; weights must be finite")));
+        }
+    }
+    Ok(())
 }
 
 /// Writes the weights of `model` to `path` as safetensors, atomically.
@@ -108,11 +152,19 @@ pub fn save_weights<M: Module>(model: &M, path: &Path) -> Result<()> {
 }
 
 /// Loads safetensors weights from `path` into `model`; every parameter must be
-/// present with its shape.
+/// present with its shape, every tensor float32 and finite ([`check_weights`]), and
+/// the file may hold no tensor the model does not have.
 pub fn load_weights<M: Module>(mut model: M, path: &Path) -> Result<M> {
-    let bytes = std::fs::read(path).map_err(ModelError::io("reading", path))?;
+    let bytes = read_file(path, MAX_TENSOR_FILE_BYTES)?;
+    check_weights(&bytes, path)?;
     let mut store = SafetensorsStore::from_bytes(Some(bytes));
-    model.load_from(&mut store).map_err(|e| record_err(e, path))?;
+    let applied = model.load_from(&mut store).map_err(|e| record_err(e, path))?;
+    if let Some(name) = applied.unused.first() {
+        return Err(ModelError::Input {
+            reason: format!("tensor {name:?} is not a parameter of the model its config.json describes"),
+            path: path.into(),
+        });
+    }
     Ok(model)
 }
 

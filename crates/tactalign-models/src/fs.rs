@@ -29,10 +29,32 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     write_atomic(path, text.as_bytes())
 }
 
+/// The largest JSON file read (configs, statistics, reports), bytes.
+pub const MAX_JSON_BYTES: u64 = 64 << 20;
+
+/// The largest tensor file read (weights, latents, pairs), bytes.
+pub const MAX_TENSOR_FILE_BYTES: u64 = 16 << 30;
+
+/// Reads a regular file of at most `max_bytes` bytes (after following links), so
+/// that a FIFO, a device or an oversized file is refused instead of read without end.
+pub fn read_file(path: &Path, max_bytes: u64) -> Result<Vec<u8>> {
+    let meta = std::fs::metadata(path).map_err(ModelError::io("reading", path))?;
+    if !meta.is_file() {
+        return Err(ModelError::Input { reason: "not a regular file".into(), path: path.into() });
+    }
+    if meta.len() > max_bytes {
+        return Err(ModelError::Input {
+            reason: format!("{} bytes, more than the {max_bytes} such a file may have", meta.len()),
+            path: path.into(),
+        });
+    }
+    std::fs::read(path).map_err(ModelError::io("reading", path))
+}
+
 /// Reads a JSON file into `T`.
 pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path).map_err(ModelError::io("reading", path))?;
-    serde_json::from_str(&text).map_err(|source| ModelError::Json { source, path: path.into() })
+    let bytes = read_file(path, MAX_JSON_BYTES)?;
+    serde_json::from_slice(&bytes).map_err(|source| ModelError::Json { source, path: path.into() })
 }
 
 /// Creates `dir` and its parents.

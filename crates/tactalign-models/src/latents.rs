@@ -46,8 +46,20 @@ impl Latents {
         self.values.get(i * self.dim..(i + 1) * self.dim)
     }
 
-    /// Writes the file atomically.
+    /// Writes the file atomically; latents holding NaN or infinity are refused and
+    /// nothing is written (they come from a model or statistics gone wrong).
     pub fn save(&self, path: &Path) -> Result<()> {
+        if let Some(i) = self.values.iter().position(|v| !v.is_finite()) {
+            return Err(ModelError::Input {
+                reason: format!(
+                    "tensor \"latents\": row {}, column {} is {}; refusing to write non-finite latents",
+                    i / self.dim.max(1),
+                    i % self.dim.max(1),
+                    self.values[i]
+                ),
+                path: path.into(),
+            });
+        }
         let n = self.len();
         let as_bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
         let column =
@@ -69,7 +81,7 @@ impl Latents {
 
     /// Reads a file written by [`Latents::save`] (or by anyone in its layout).
     pub fn load(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(ModelError::io("reading", path))?;
+        let bytes = crate::fs::read_file(path, crate::fs::MAX_TENSOR_FILE_BYTES)?;
         let bad = |reason: String| ModelError::Input { reason, path: path.into() };
         let file = SafeTensors::deserialize(&bytes).map_err(|e| bad(format!("not a safetensors file: {e}")))?;
         let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
@@ -135,6 +147,10 @@ mod tests {
         };
         latents.save(&path).unwrap();
         assert_eq!(Latents::load(&path).unwrap(), latents);
+        let poisoned = Latents { values: vec![1.0, f32::NAN, 0.5, 3.0], ..latents.clone() };
+        let err = poisoned.save(&path).unwrap_err().to_string();
+        assert!(err.contains("row 0, column 1 is NaN"), "{err}");
+        assert_eq!(Latents::load(&path).unwrap(), latents, "the file written before is kept");
         std::fs::write(&path, b"nonsense").unwrap();
         assert!(Latents::load(&path).unwrap_err().to_string().contains("l.safetensors"));
     }

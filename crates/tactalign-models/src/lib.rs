@@ -14,6 +14,7 @@ pub mod eval;
 pub mod fs;
 pub mod fused;
 pub mod latents;
+pub mod limits;
 pub mod norm;
 pub mod policy;
 pub mod probe;

@@ -3,7 +3,11 @@
 //! windows (`normalization.json`, channels of one frame), probe features and
 //! latents (the flow's `standardizer.json` and `glove_standardizer.json`).
 
+use std::path::Path;
+
 use serde::{Deserialize, Serialize};
+
+use crate::error::{ModelError, Result};
 
 /// Column means and standard deviations.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -31,6 +35,23 @@ impl Standardizer {
         let mean: Vec<f64> = mean.iter().map(|m| m / n).collect();
         let std = sq.iter().zip(&mean).map(|(q, m)| ((q / n - m * m).max(0.0).sqrt() as f32).max(min_std)).collect();
         Self { mean: mean.into_iter().map(|m| m as f32).collect(), std }
+    }
+
+    /// Refuses statistics read from `path` unless both have `width` entries, every
+    /// mean is finite and every std finite and positive, naming `field` and the
+    /// column (a zero std would turn its column into NaN or infinity).
+    pub fn check(&self, width: usize, field: &str, path: &Path) -> Result<()> {
+        let bad = |reason: String| ModelError::Input { reason: format!("{field}: {reason}"), path: path.into() };
+        if self.mean.len() != width || self.std.len() != width {
+            return Err(bad(format!("mean/std have {}/{} entries, expected {width}", self.mean.len(), self.std.len())));
+        }
+        if let Some(c) = self.mean.iter().position(|m| !m.is_finite()) {
+            return Err(bad(format!("mean[{c}] is {}; it must be finite", self.mean[c])));
+        }
+        if let Some(c) = self.std.iter().position(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(bad(format!("std[{c}] is {}; it must be finite and positive", self.std[c])));
+        }
+        Ok(())
     }
 
     /// Standardises whole rows of `values` in place.
@@ -70,5 +91,23 @@ mod tests {
         assert_eq!(s.mean, vec![2.0, 7.0]);
         assert_eq!(s.std, vec![2.0, 1.0]);
         assert_eq!(s.apply(&[4.0, 8.0]), vec![1.0, 1.0]);
+        assert!(s.check(2, "s", Path::new("s.json")).is_ok());
+    }
+
+    #[test]
+    fn statistics_that_would_make_nan_are_refused_by_column() {
+        let path = Path::new("norm.json");
+        let good = Standardizer { mean: vec![0.0, 1.0], std: vec![1.0, 2.0] };
+        assert!(good.check(3, "x", path).unwrap_err().to_string().contains("expected 3"));
+        for (mean, std, says) in [
+            (f32::NAN, 1.0, "x: mean[1] is NaN"),
+            (1.0, 0.0, "x: std[1] is 0"),
+            (1.0, -1.0, "x: std[1] is -1"),
+            (1.0, f32::INFINITY, "x: std[1] is inf"),
+        ] {
+            let s = Standardizer { mean: vec![0.0, mean], std: vec![1.0, std] };
+            let err = s.check(2, "x", path).unwrap_err().to_string();
+            assert!(err.contains(says) && err.ends_with("(norm.json)"), "{err}");
+        }
     }
 }

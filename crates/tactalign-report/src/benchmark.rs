@@ -17,7 +17,7 @@ use tactalign_data::lerobot::read_dataset;
 use tactalign_data::linalg::least_squares;
 use tactalign_data::preprocess::{ProcessedEpisode, SignalConfig, process_episode};
 use tactalign_data::recording::{Dataset, Embodiment};
-use tactalign_sim::synth::Manifest;
+use tactalign_sim::synth::{Manifest, Role};
 
 pub use crate::ReportError;
 use crate::plot::{HUMAN, HistPanel, ROBOT, Series, TimePanel, histograms, spans, timeseries};
@@ -57,7 +57,7 @@ pub struct BenchmarkReport {
     pub naive_error_ratio: [f64; 3],
 }
 
-fn load(out: &Path, manifest: &Manifest, role: &str, embodiment: Embodiment) -> Result<Dataset, ReportError> {
+fn load(out: &Path, manifest: &Manifest, role: Role, embodiment: Embodiment) -> Result<Dataset, ReportError> {
     let entry = manifest
         .datasets
         .iter()
@@ -138,7 +138,7 @@ pub fn benchmark_report(out: &Path, manifest: &Manifest) -> Result<BenchmarkRepo
     for embodiment in Embodiment::ALL {
         let mut values = Vec::new();
         let mut threshold = 0.0;
-        for role in ["play", "alignment"] {
+        for role in [Role::Play, Role::Alignment] {
             let ds = load(out, manifest, role, embodiment)?;
             threshold = ds.spec().sensor.contact_threshold;
             for p in processed(&ds) {
@@ -166,8 +166,8 @@ pub fn benchmark_report(out: &Path, manifest: &Manifest) -> Result<BenchmarkRepo
     histograms(&dir.join("tactile_norms.png"), &panels)?;
 
     // Force distributions and the naive transfer.
-    let robot = load(out, manifest, "force", Embodiment::Robot)?;
-    let human = load(out, manifest, "force", Embodiment::Human)?;
+    let robot = load(out, manifest, Role::Force, Embodiment::Robot)?;
+    let human = load(out, manifest, Role::Force, Embodiment::Human)?;
     let (rx, ry) = force_frames(&robot, &processed(&robot));
     let (hx, hy) = force_frames(&human, &processed(&human));
     // Robot split 24:1 (paper Sec. "Force prediction evaluation"): every 25th frame held out.
@@ -209,7 +209,7 @@ pub fn benchmark_report(out: &Path, manifest: &Manifest) -> Result<BenchmarkRepo
     // One alignment demonstration per task and embodiment.
     let mut panels = Vec::new();
     for embodiment in Embodiment::ALL {
-        let ds = load(out, manifest, "alignment", embodiment)?;
+        let ds = load(out, manifest, Role::Alignment, embodiment)?;
         let mut tasks: Vec<&str> = Vec::new();
         let firsts = ds.episodes().iter().filter(|e| {
             let new = !tasks.contains(&e.meta().task.as_str());

@@ -54,6 +54,14 @@ pub enum SynthError {
         /// Attempts.
         tried: usize,
     },
+    /// A manifest (or output directory) that cannot be used, naming the field.
+    #[error("{reason} ({})", path.display())]
+    Manifest {
+        /// What is wrong.
+        reason: String,
+        /// The manifest.
+        path: PathBuf,
+    },
     /// I/O on the manifest.
     #[error("cannot write {}: {source}", path.display())]
     Io {
@@ -121,11 +129,43 @@ impl SynthConfig {
     }
 }
 
+/// What a dataset is for, as the stages read it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// Unstructured contact, for the encoders.
+    Play,
+    /// Demonstrations with object poses, for the encoders and the pseudo-pairs.
+    Alignment,
+    /// Task demonstrations for the policies (`task` names the task).
+    Cotrain,
+    /// Force-labelled samples, for the force probe.
+    Force,
+}
+
+impl Role {
+    /// The name in `manifest.json` and in the benchmark's directory names.
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Play => "play",
+            Role::Alignment => "alignment",
+            Role::Cotrain => "cotrain",
+            Role::Force => "force",
+        }
+    }
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// One dataset of the benchmark, as listed in `manifest.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ManifestEntry {
-    /// `play`, `alignment`, `cotrain` or `force`.
-    pub role: String,
+    /// What it is for.
+    pub role: Role,
     /// Who recorded it.
     pub embodiment: Embodiment,
     /// The task, for `cotrain`; null otherwise.
@@ -153,25 +193,88 @@ pub struct DemoSuccess {
     pub successes: usize,
 }
 
-/// `manifest.json`: what `synth` wrote.
+/// `manifest.json`: the datasets by role, and what `synth` records about how it
+/// generated them (`preset`, `seed`, `config`, `demonstrator_success`: optional, a
+/// lab's own manifest leaves them out).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
-    /// Manifest format version (1).
+    /// Manifest format version ([`MANIFEST_FORMAT`]).
     pub format_version: u32,
-    /// The preset's name, or `custom`.
+    /// The generator's preset name, or `custom`.
+    #[serde(default)]
     pub preset: String,
-    /// The seed.
+    /// The generator's seed.
+    #[serde(default)]
     pub seed: u64,
-    /// The sizes used.
-    pub config: SynthConfig,
+    /// The generator's sizes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config: Option<SynthConfig>,
     /// Every dataset.
     pub datasets: Vec<ManifestEntry>,
     /// Demonstrator success per task, object and embodiment (failed ones are dropped).
+    #[serde(default)]
     pub demonstrator_success: Vec<DemoSuccess>,
 }
 
 /// The manifest's file name inside the output directory.
 pub const MANIFEST: &str = "manifest.json";
+
+/// The manifest format this build reads and writes.
+pub const MANIFEST_FORMAT: u64 = 1;
+
+impl Manifest {
+    /// Reads and checks `dir/manifest.json` before any stage uses it: the format
+    /// version; known roles (a `cotrain` dataset with its task); every dataset path
+    /// relative and inside `dir` (no `..`, no absolute path, no link out of it), the
+    /// dataset there, and its episode and frame counts those its `meta/info.json`
+    /// declares.
+    pub fn read(dir: &Path) -> Result<Self, SynthError> {
+        let path = dir.join(MANIFEST);
+        let bad = |reason: String| SynthError::Manifest { reason, path: path.clone() };
+        let meta = std::fs::metadata(&path).map_err(|e| bad(format!("cannot read it: {e}")))?;
+        if !meta.is_file() || meta.len() > 16 << 20 {
+            return Err(bad("not a regular file of at most 16 MB".into()));
+        }
+        let text = std::fs::read_to_string(&path).map_err(|e| bad(format!("cannot read it: {e}")))?;
+        let raw: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(format!("invalid JSON: {e}")))?;
+        let version = raw.get("format_version").and_then(serde_json::Value::as_u64);
+        if version != Some(MANIFEST_FORMAT) {
+            return Err(bad(format!("format_version {version:?} is not supported, expected {MANIFEST_FORMAT}")));
+        }
+        let manifest: Manifest = serde_json::from_value(raw).map_err(|e| bad(e.to_string()))?;
+        let root = dir.canonicalize().map_err(|e| bad(format!("cannot resolve its directory: {e}")))?;
+        for (i, d) in manifest.datasets.iter().enumerate() {
+            let field = format!("datasets[{i}]");
+            let rel = Path::new(&d.path);
+            if rel.as_os_str().is_empty() || rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))) {
+                return Err(bad(format!(
+                    "{field}.path {:?}: a dataset must lie inside the manifest's directory, named by a relative \
+                     path without `..`",
+                    d.path
+                )));
+            }
+            let full = dir.join(rel).canonicalize().map_err(|e| bad(format!("{field}.path {:?}: {e}", d.path)))?;
+            if !full.starts_with(&root) {
+                return Err(bad(format!(
+                    "{field}.path {:?} leads out of the manifest's directory, to {}",
+                    d.path,
+                    full.display()
+                )));
+            }
+            if d.role == Role::Cotrain && d.task.is_none() {
+                return Err(bad(format!("{field}.task: a cotrain dataset needs its task")));
+            }
+            let info = tactalign_data::lerobot::read_info(&full)?;
+            if (info.total_episodes, info.total_frames) != (d.episodes, d.frames) {
+                return Err(bad(format!(
+                    "{field} ({}) lists {} episodes and {} frames; its meta/info.json declares {} and {}",
+                    d.path, d.episodes, d.frames, info.total_episodes, info.total_frames
+                )));
+            }
+        }
+        Ok(manifest)
+    }
+}
 
 /// The benchmark's sensors: one glove and one robot hand, made from the seed.
 struct Hardware {
@@ -289,6 +392,12 @@ pub fn synth(
     overwrite: bool,
     progress: Progress<'_>,
 ) -> Result<Manifest, SynthError> {
+    if out.exists() && !out.is_dir() {
+        return Err(SynthError::Manifest {
+            reason: "the output must be a directory; a file is there".into(),
+            path: out.to_path_buf(),
+        });
+    }
     if out.exists() && !overwrite {
         return Err(SynthError::Exists(out.to_path_buf()));
     }
@@ -301,14 +410,14 @@ pub fn synth(
     let mut success = Vec::new();
     let opts = WriteOptions { overwrite: true, ..WriteOptions::default() };
     let mut write =
-        |role: &str, embodiment: Embodiment, task: Option<Task>, dataset: &Dataset| -> Result<(), SynthError> {
+        |role: Role, embodiment: Embodiment, task: Option<Task>, dataset: &Dataset| -> Result<(), SynthError> {
             let name = match task {
                 Some(t) => format!("{role}_{t}_{embodiment}"),
                 None => format!("{role}_{embodiment}"),
             };
             write_dataset(dataset, &out.join(&name), &opts)?;
             datasets.push(ManifestEntry {
-                role: role.into(),
+                role,
                 embodiment,
                 task: task.map(|t| t.name().into()),
                 path: name,
@@ -332,7 +441,7 @@ pub fn synth(
             let demo = run_episode(&hw, &mut sessions, SceneChoice::Touch(TouchMode::Play, seconds), false, &mut rng)?;
             push_all(&mut play, std::slice::from_ref(&demo))?;
         }
-        write("play", embodiment, None, &play)?;
+        write(Role::Play, embodiment, None, &play)?;
 
         // Force-plate set: episodes of at most 10 s.
         let force_s = cfg.force_frames as f64 / f64::from(embodiment.default_fps());
@@ -345,7 +454,7 @@ pub fn synth(
                 run_episode(&hw, &mut sessions, SceneChoice::Touch(TouchMode::ForcePlate, seconds), false, &mut rng)?;
             push_all(&mut force, std::slice::from_ref(&demo))?;
         }
-        write("force", embodiment, None, &force)?;
+        write(Role::Force, embodiment, None, &force)?;
 
         // Task demonstrations.
         let mut alignment = Dataset::new(spec(embodiment, Task::Pivoting.action_names()))?;
@@ -403,17 +512,17 @@ pub fn synth(
                 }
             }
             if !cotrain.episodes().is_empty() {
-                write("cotrain", embodiment, Some(task), &cotrain)?;
+                write(Role::Cotrain, embodiment, Some(task), &cotrain)?;
             }
         }
-        write("alignment", embodiment, None, &alignment)?;
+        write(Role::Alignment, embodiment, None, &alignment)?;
     }
 
     let manifest = Manifest {
-        format_version: 1,
+        format_version: MANIFEST_FORMAT as u32,
         preset: preset.into(),
         seed,
-        config: cfg.clone(),
+        config: Some(cfg.clone()),
         datasets,
         demonstrator_success: success,
     };

@@ -14,7 +14,7 @@ use tactalign_sim::objects::{objects_of, seen_object};
 use tactalign_sim::record::{RecordOptions, Sensor, record};
 use tactalign_sim::sensors::glove::{Glove, GloveParams};
 use tactalign_sim::sensors::skin::{Skin, SkinParams};
-use tactalign_sim::synth::{MANIFEST, Manifest, Preset, SynthConfig, synth};
+use tactalign_sim::synth::{MANIFEST, Manifest, Preset, Role, SynthConfig, synth};
 use tactalign_sim::tasks::pivoting::Pivoting;
 use tactalign_sim::tasks::{Scene, Task, build_scene};
 use tactalign_sim::world::World;
@@ -110,8 +110,8 @@ fn tiny_benchmark_is_deterministic_and_loads() {
         assert!(ba == bb, "{na} differs between two runs with the same seed");
     }
     let manifest: Manifest = serde_json::from_slice(&std::fs::read(a.join(MANIFEST)).unwrap()).unwrap();
-    let roles: Vec<&str> = manifest.datasets.iter().map(|d| d.role.as_str()).collect();
-    for role in ["play", "alignment", "cotrain", "force"] {
+    let roles: Vec<Role> = manifest.datasets.iter().map(|d| d.role).collect();
+    for role in [Role::Play, Role::Alignment, Role::Cotrain, Role::Force] {
         assert!(roles.contains(&role), "{role} missing from {roles:?}");
     }
     for entry in &manifest.datasets {
@@ -119,7 +119,7 @@ fn tiny_benchmark_is_deterministic_and_loads() {
         assert_eq!(ds.spec().embodiment, entry.embodiment);
         assert_eq!(ds.num_frames(), entry.frames);
         assert_eq!(ds.spec().fps, entry.embodiment.default_fps());
-        if entry.role == "alignment" {
+        if entry.role == Role::Alignment {
             assert!(ds.episodes().iter().all(|e| e.object_pose_known()));
         }
         // Object poses are estimated only for the alignment demonstrations.

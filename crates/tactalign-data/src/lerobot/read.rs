@@ -2,6 +2,7 @@
 //! error that names the file, the episode and the field.
 
 use std::fs::{self, File};
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use arrow::array::{Array, AsArray, FixedSizeListArray, Float32Array, GenericListArray, OffsetSizeTrait, RecordBatch};
@@ -18,10 +19,24 @@ use crate::recording::{Dataset, DatasetSpec, EpisodeColumns, EpisodeMeta, FrameA
 /// LeRobot's timestamp tolerance, seconds (`tolerance_s` in `LeRobotDataset`).
 pub const TIMESTAMP_TOLERANCE_S: f64 = 1e-4;
 
+/// The highest frame rate read, frames per second (no tactile sensor streams faster).
+pub const MAX_FPS: u32 = 10_000;
+
 /// Reads and checks `meta/info.json`.
 pub fn read_info(dir: &Path) -> Result<InfoJson> {
     let path = dir.join(INFO_PATH);
-    let text = fs::read_to_string(&path).map_err(io_err("reading", &path))?;
+    let mut text = String::new();
+    // A metadata file of more than 16 MB is not one LeRobot writes.
+    let limit = 16 << 20;
+    open_regular(&path)?.take(limit + 1).read_to_string(&mut text).map_err(io_err("reading", &path))?;
+    if text.len() as u64 > limit {
+        return Err(DataError::Invalid {
+            field: "file".into(),
+            reason: format!("more than {limit} bytes"),
+            at: Location::default(),
+            path,
+        });
+    }
     // Check the version before the full schema, so an old dataset gets the right error.
     let raw: serde_json::Value =
         serde_json::from_str(&text).map_err(|source| DataError::Json { source, path: path.clone() })?;
@@ -31,10 +46,10 @@ pub fn read_info(dir: &Path) -> Result<InfoJson> {
     }
     let info: InfoJson =
         serde_json::from_value(raw).map_err(|source| DataError::Json { source, path: path.clone() })?;
-    if info.fps == 0 {
+    if info.fps == 0 || info.fps > MAX_FPS {
         return Err(DataError::Invalid {
             field: "fps".into(),
-            reason: "must be positive".into(),
+            reason: format!("{} is not a frame rate: it must lie in 1..={MAX_FPS}", info.fps),
             at: Location::default(),
             path,
         });
@@ -84,8 +99,8 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
         feature(&info, key, Some(width), &info_path)?;
     }
 
-    let tasks = read_tasks(dir)?;
-    let episodes = read_episodes(dir, &tasks)?;
+    let tasks = read_tasks(dir, info.total_tasks)?;
+    let episodes = read_episodes(dir, &tasks, info.total_episodes)?;
     if episodes.len() != info.total_episodes {
         return Err(DataError::WrongShape {
             field: "total_episodes".into(),
@@ -108,7 +123,7 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
         if !loaded.iter().any(|(k, _)| *k == key) {
             let next = keys.iter().position(|k| *k == key).unwrap_or(0);
             let group = &keys[next..(next + threads).min(keys.len())];
-            loaded = read_data_files(dir, group, &widths)?;
+            loaded = read_data_files(dir, group, &widths, info.total_frames)?;
         }
         let Some((_, data)) = loaded.iter().find(|(k, _)| *k == key) else {
             continue;
@@ -140,13 +155,14 @@ fn read_data_files(
     dir: &Path,
     keys: &[(usize, usize)],
     widths: &[(&str, usize)],
+    max_rows: usize,
 ) -> Result<Vec<((usize, usize), DataFile)>> {
     std::thread::scope(|scope| {
         let handles: Vec<_> = keys
             .iter()
             .map(|&(chunk, file)| {
                 let path = dir.join(chunk_file_path("data", chunk, file));
-                scope.spawn(move || DataFile::read(&path, widths))
+                scope.spawn(move || DataFile::read(&path, widths, max_rows))
             })
             .collect();
         keys.iter()
@@ -201,12 +217,37 @@ fn feature<'a>(
     Ok(f)
 }
 
-fn read_batches(path: &Path) -> Result<Vec<RecordBatch>> {
-    let file = File::open(path).map_err(io_err("opening", path))?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-        .and_then(|b| b.with_batch_size(64 * 1024).build())
-        .map_err(|e| parquet_err(&e, path))?;
+/// The batches of a Parquet file of at most `max_rows` rows (what `meta/info.json`
+/// declares), refused from its footer before any row is decoded.
+fn read_batches(path: &Path, max_rows: usize, declared: &str) -> Result<Vec<RecordBatch>> {
+    let file = open_regular(path)?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| parquet_err(&e, path))?;
+    let rows = builder.metadata().file_metadata().num_rows();
+    if usize::try_from(rows).map_or(true, |rows| rows > max_rows) {
+        return Err(DataError::Invalid {
+            field: "rows".into(),
+            reason: format!("{rows} rows, more than the {max_rows} that meta/info.json's {declared} declares"),
+            at: Location::default(),
+            path: path.into(),
+        });
+    }
+    let reader = builder.with_batch_size(64 * 1024).build().map_err(|e| parquet_err(&e, path))?;
     reader.collect::<Result<Vec<_>, _>>().map_err(|e| parquet_err(&e, path))
+}
+
+/// Opens a regular file (after following links): a FIFO or a device would block
+/// or be read without end.
+fn open_regular(path: &Path) -> Result<File> {
+    let meta = fs::metadata(path).map_err(io_err("opening", path))?;
+    if !meta.is_file() {
+        return Err(DataError::Invalid {
+            field: "file".into(),
+            reason: "not a regular file".into(),
+            at: Location::default(),
+            path: path.into(),
+        });
+    }
+    File::open(path).map_err(io_err("opening", path))
 }
 
 fn column<'a>(batch: &'a RecordBatch, name: &str, path: &Path) -> Result<&'a dyn Array> {
@@ -255,10 +296,10 @@ fn strings(batch: &RecordBatch, name: &str, path: &Path) -> Result<Vec<String>> 
 
 /// Reads `meta/tasks.parquet`: task strings by `task_index`. The task string is the
 /// `task` column or, as pandas writes a DataFrame indexed by task, `__index_level_0__`.
-fn read_tasks(dir: &Path) -> Result<Vec<String>> {
+fn read_tasks(dir: &Path, max_rows: usize) -> Result<Vec<String>> {
     let path = dir.join(TASKS_PATH);
     let mut tasks: Vec<(i64, String)> = Vec::new();
-    for batch in read_batches(&path)? {
+    for batch in read_batches(&path, max_rows, "total_tasks")? {
         let name = if batch.column_by_name("task").is_some() { "task" } else { "__index_level_0__" };
         let index = int64s(&batch, "task_index", &path)?;
         let names = strings(&batch, name, &path)?;
@@ -316,10 +357,10 @@ fn episode_files(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-fn read_episodes(dir: &Path, tasks: &[String]) -> Result<Vec<EpisodeRow>> {
+fn read_episodes(dir: &Path, tasks: &[String], max_rows: usize) -> Result<Vec<EpisodeRow>> {
     let mut rows = Vec::new();
     for path in episode_files(dir)? {
-        for batch in read_batches(&path)? {
+        for batch in read_batches(&path, max_rows, "total_episodes")? {
             let int = |name: &str| int64s(&batch, name, &path);
             let (index, length, chunk, file, from, to) = (
                 int(keys::EPISODE_INDEX)?,
@@ -480,7 +521,7 @@ struct DataFile {
 }
 
 impl DataFile {
-    fn read(path: &Path, widths: &[(&str, usize)]) -> Result<Self> {
+    fn read(path: &Path, widths: &[(&str, usize)], max_rows: usize) -> Result<Self> {
         if !path.exists() {
             return Err(DataError::MissingField {
                 field: "data file".into(),
@@ -488,7 +529,7 @@ impl DataFile {
                 path: path.into(),
             });
         }
-        let batches = read_batches(path)?;
+        let batches = read_batches(path, max_rows, "total_frames")?;
         let mut out = DataFile {
             path: path.into(),
             first_index: 0,

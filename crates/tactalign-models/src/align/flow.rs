@@ -42,6 +42,7 @@ use crate::error::{ModelError, Result};
 use crate::fs::read_json;
 use crate::fused::silu;
 use crate::latents::Latents;
+use crate::limits::{self, MAX_LAYERS, MAX_WIDTH};
 use crate::norm::Standardizer;
 use crate::train::{Batches, Objective, StepOutput, TrainConfig, fit, gather_rows, progress_bar};
 
@@ -144,11 +145,15 @@ impl FlowConfig {
 
     /// Refuses values that cannot work, naming the field.
     pub fn validate(&self) -> Result<()> {
-        for (name, value) in [("hidden", self.hidden), ("layers", self.layers), ("euler_steps", self.euler_steps)] {
-            if value == 0 {
-                return Err(ModelError::config(format!("flow.{name}"), value, "must be at least 1"));
-            }
-        }
+        limits::counts(
+            "flow",
+            &[
+                ("hidden", self.hidden, MAX_WIDTH),
+                ("layers", self.layers, MAX_LAYERS),
+                ("euler_steps", self.euler_steps, 100_000),
+            ],
+        )?;
+        limits::parameters("flow", (self.layers * self.hidden * self.hidden) as f64)?;
         self.train.validate("flow.train")
     }
 }
@@ -445,14 +450,11 @@ impl Flow {
         let dir = checkpoint::resolve_pretrained(path)?;
         let spec: FlowSpec = read_json(&dir.join(CONFIG_FILE))?;
         spec.flow.validate()?;
+        limits::counts("config", &[("latent_dim", spec.latent_dim, MAX_WIDTH)])?;
+        limits::parameters("flow", ((spec.latent_dim + 1) * 2 * spec.flow.hidden) as f64)?;
         let read = |name: &str| -> Result<Standardizer> {
             let std: Standardizer = read_json(&dir.join(name))?;
-            if std.mean.len() != spec.latent_dim || std.std.len() != spec.latent_dim {
-                return Err(ModelError::Input {
-                    reason: format!("mean/std must have {} entries", spec.latent_dim),
-                    path: dir.join(name),
-                });
-            }
+            std.check(spec.latent_dim, "latent standardiser", &dir.join(name))?;
             Ok(std)
         };
         let robot = read(STANDARDIZER_FILE)?;
@@ -633,6 +635,40 @@ mod tests {
         let resumed = train_flow(&h, &r, &pairs, [path; 3], &longer, &path.join("flow"), true, &Device::flex());
         let message = resumed.unwrap_err().to_string();
         assert!(message.contains(GLOVE_STANDARDIZER_FILE), "{message}");
+    }
+
+    #[test]
+    fn a_flow_whose_statistics_or_weights_would_make_nan_is_refused_at_load() {
+        let (h, r, pairs) = crossing_pairs(64);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path();
+        let cfg = FlowConfig::preset(Preset::Tiny);
+        train_flow(&h, &r, &pairs, [path; 3], &cfg, &path.join("flow"), false, &Device::flex()).unwrap();
+        let model = checkpoint::resolve_pretrained(&path.join("flow")).unwrap();
+        let file = model.join(GLOVE_STANDARDIZER_FILE);
+        let good = std::fs::read(&file).unwrap();
+        let mut std: Standardizer = serde_json::from_slice(&good).unwrap();
+        std.std[1] = 0.0;
+        std::fs::write(&file, serde_json::to_vec(&std).unwrap()).unwrap();
+        let err = Flow::load(&path.join("flow"), &Device::flex()).unwrap_err().to_string();
+        assert!(err.contains("std[1] is 0") && err.contains(GLOVE_STANDARDIZER_FILE), "{err}");
+        std::fs::write(&file, good).unwrap();
+        // A velocity field with a NaN weight: refused at load, naming the tensor.
+        let weights = model.join(WEIGHTS_FILE);
+        let mut poisoned = std::fs::read(&weights).unwrap();
+        let n = poisoned.len();
+        poisoned[n - 4..].copy_from_slice(&f32::NAN.to_le_bytes());
+        std::fs::write(&weights, poisoned).unwrap();
+        let err = Flow::load(&path.join("flow"), &Device::flex()).unwrap_err().to_string();
+        assert!(err.contains("holds NaN") && err.contains(WEIGHTS_FILE), "{err}");
+        // Training that diverges stops with an error and leaves no checkpoint of it.
+        let train =
+            TrainConfig { steps: 20, lr: 1e30, log_every: 1, save_every: 20, grad_clip_norm: None, ..cfg.train };
+        let wild = FlowConfig { train, ..cfg };
+        let run = path.join("wild");
+        let err = train_flow(&h, &r, &pairs, [path; 3], &wild, &run, false, &Device::flex()).unwrap_err().to_string();
+        assert!(err.contains("training diverged"), "{err}");
+        assert!(checkpoint::last_checkpoint(&run).unwrap().is_none());
     }
 
     #[test]

@@ -147,7 +147,7 @@ pub fn save_pairs(pairs: &Pairs, cfg: &PairConfig, path: &Path) -> Result<()> {
 
 /// The pairing config a pairs file was written with (its `config` metadata).
 pub fn pairs_config(path: &Path) -> Result<PairConfig> {
-    let bytes = std::fs::read(path).map_err(ModelError::io("reading", path))?;
+    let bytes = crate::fs::read_file(path, crate::fs::MAX_TENSOR_FILE_BYTES)?;
     let bad = |reason: String| ModelError::Input { reason, path: path.into() };
     let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(format!("not a safetensors file: {e}")))?;
     let config = header
@@ -160,7 +160,7 @@ pub fn pairs_config(path: &Path) -> Result<PairConfig> {
 
 /// Reads a pairs file written by [`save_pairs`].
 pub fn load_pairs(path: &Path) -> Result<Pairs> {
-    let bytes = std::fs::read(path).map_err(ModelError::io("reading", path))?;
+    let bytes = crate::fs::read_file(path, crate::fs::MAX_TENSOR_FILE_BYTES)?;
     let bad = |reason: String| ModelError::Input { reason, path: path.into() };
     let file = SafeTensors::deserialize(&bytes).map_err(|e| bad(format!("not a safetensors file: {e}")))?;
     let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;

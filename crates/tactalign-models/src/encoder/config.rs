@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 use tactalign_data::Preset;
 
 use crate::error::{ModelError, Result};
+use crate::limits::{self, MAX_LAYERS, MAX_WIDTH};
 use crate::train::TrainConfig;
 
 /// The tactile encoder and its self-supervised training. Every field has a
@@ -121,21 +122,24 @@ impl EncoderConfig {
 
     /// Refuses values that cannot work, naming the field.
     pub fn validate(&self) -> Result<()> {
-        let positive = [
-            ("latent_dim", self.latent_dim),
-            ("d_model", self.d_model),
-            ("n_heads", self.n_heads),
-            ("n_layers", self.n_layers),
-            ("predictor_layers", self.predictor_layers),
-            ("ff_mult", self.ff_mult),
-            ("target_blocks", self.target_blocks),
-            ("decoder_hidden", self.decoder_hidden),
-        ];
-        for (name, value) in positive {
-            if value == 0 {
-                return Err(ModelError::config(format!("encoder.{name}"), value, "must be at least 1"));
-            }
-        }
+        limits::counts(
+            "encoder",
+            &[
+                ("latent_dim", self.latent_dim, MAX_WIDTH),
+                ("d_model", self.d_model, MAX_WIDTH),
+                ("n_heads", self.n_heads, self.d_model.max(1)),
+                ("n_layers", self.n_layers, MAX_LAYERS),
+                ("predictor_layers", self.predictor_layers, MAX_LAYERS),
+                ("ff_mult", self.ff_mult, 64),
+                ("target_blocks", self.target_blocks, 1024),
+                ("decoder_hidden", self.decoder_hidden, MAX_WIDTH),
+            ],
+        )?;
+        limits::parameters(
+            "encoder",
+            limits::transformer_parameters(self.n_layers + self.predictor_layers, self.d_model, self.ff_mult)
+                + (self.d_model * self.latent_dim + self.latent_dim * self.decoder_hidden) as f64,
+        )?;
         if !self.d_model.is_multiple_of(self.n_heads) {
             return Err(ModelError::config("encoder.n_heads", self.n_heads, "must divide encoder.d_model"));
         }

@@ -158,17 +158,7 @@ impl Encoder {
         let spec: EncoderSpec = read_json(&dir.join(CONFIG_FILE))?;
         spec.encoder.validate()?;
         let norm: WindowNorm = read_json(&dir.join(NORMALIZATION_FILE))?;
-        if norm.mean.len() != spec.layout.taxels * 3 || norm.std.len() != norm.mean.len() {
-            return Err(ModelError::Input {
-                reason: format!(
-                    "mean/std have {}/{} channels, expected {}",
-                    norm.mean.len(),
-                    norm.std.len(),
-                    spec.layout.taxels * 3
-                ),
-                path: dir.join(NORMALIZATION_FILE),
-            });
-        }
+        norm.check(spec.layout.taxels * 3, "window normalisation", &dir.join(NORMALIZATION_FILE))?;
         let encoder = Self::init(spec, norm, device);
         let model = checkpoint::load_weights(encoder.model, &dir.join(WEIGHTS_FILE))?;
         Ok(Self { model, ..encoder })

@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 use tactalign_data::Preset;
 
 use crate::error::{ModelError, Result};
+use crate::limits::{self, MAX_LAYERS, MAX_WIDTH};
 use crate::train::TrainConfig;
 
 /// ACT's architecture and training. LeRobot's ACT defaults, for comparison:
@@ -141,21 +142,25 @@ impl PolicyConfig {
 
     /// Refuses values that cannot work, naming the field.
     pub fn validate(&self) -> Result<()> {
-        for (name, value) in [
-            ("chunk", self.chunk),
-            ("history", self.history),
-            ("d_model", self.d_model),
-            ("n_heads", self.n_heads),
-            ("ff_mult", self.ff_mult),
-            ("encoder_layers", self.encoder_layers),
-            ("decoder_layers", self.decoder_layers),
-            ("vae_layers", self.vae_layers),
-            ("latent_dim", self.latent_dim),
-        ] {
-            if value == 0 {
-                return Err(ModelError::config(format!("policy.{name}"), value, "must be at least 1"));
-            }
-        }
+        limits::counts(
+            "policy",
+            &[
+                ("chunk", self.chunk, 10_000),
+                ("history", self.history, 1_000),
+                ("d_model", self.d_model, MAX_WIDTH),
+                ("n_heads", self.n_heads, self.d_model.max(1)),
+                ("ff_mult", self.ff_mult, 64),
+                ("encoder_layers", self.encoder_layers, MAX_LAYERS),
+                ("decoder_layers", self.decoder_layers, MAX_LAYERS),
+                ("vae_layers", self.vae_layers, MAX_LAYERS),
+                ("latent_dim", self.latent_dim, MAX_WIDTH),
+            ],
+        )?;
+        let layers = self.encoder_layers + 2 * self.decoder_layers + self.vae_layers;
+        limits::parameters(
+            "policy",
+            limits::transformer_parameters(layers, self.d_model, self.ff_mult) + (self.chunk * self.d_model) as f64,
+        )?;
         if !self.d_model.is_multiple_of(self.n_heads) {
             return Err(ModelError::config("policy.n_heads", self.n_heads, "must divide policy.d_model"));
         }

@@ -32,6 +32,7 @@ use tactalign_sim::tasks::Task;
 use crate::checkpoint::{self, Artifacts, CONFIG_FILE, WEIGHTS_FILE};
 use crate::error::{ModelError, Result};
 use crate::fs::read_json;
+use crate::limits::{self, MAX_WIDTH};
 use crate::norm::Standardizer;
 use crate::policy::act::{Act, ActBatch, ActDims};
 use crate::policy::data::{
@@ -395,6 +396,15 @@ impl Policy {
         let dir = checkpoint::resolve_pretrained(path)?;
         let spec: PolicySpec = read_json(&dir.join(CONFIG_FILE))?;
         spec.policy.validate()?;
+        limits::counts(
+            "config",
+            &[
+                ("proprio_dim", spec.proprio_dim, MAX_WIDTH),
+                ("action_names", spec.action_names.len(), 64),
+                // Zero for a policy without touch.
+                ("latent_dim", spec.latent_dim.max(1), MAX_WIDTH),
+            ],
+        )?;
         let per_frame = proprio_dim(spec.task, spec.fingers.len());
         if spec.proprio_dim != observed_dim(&spec.policy, spec.task, spec.fingers.len()) {
             return Err(ModelError::Input {
@@ -410,16 +420,18 @@ impl Policy {
             });
         }
         let norm: PolicyNorm = read_json(&dir.join(NORMALIZATION_FILE))?;
-        let action = action_columns(&spec.policy, spec.action_names.len());
-        let tactile_ok = norm.tactile.as_ref().map_or(spec.latent_dim == 0, |t| t.mean.len() == spec.latent_dim);
-        if norm.proprio.mean.len() != spec.proprio_dim || norm.action.mean.len() != action || !tactile_ok {
-            return Err(ModelError::Input {
-                reason: format!(
-                    "proprio/tactile/action statistics do not have {}/{}/{action} columns",
-                    spec.proprio_dim, spec.latent_dim
-                ),
-                path: dir.join(NORMALIZATION_FILE),
-            });
+        let norm_path = dir.join(NORMALIZATION_FILE);
+        norm.proprio.check(spec.proprio_dim, "proprio", &norm_path)?;
+        norm.action.check(action_columns(&spec.policy, spec.action_names.len()), "action", &norm_path)?;
+        match &norm.tactile {
+            Some(tactile) => tactile.check(spec.latent_dim, "tactile", &norm_path)?,
+            None if spec.latent_dim > 0 => {
+                return Err(ModelError::Input {
+                    reason: format!("tactile: missing, the config has latent_dim {}", spec.latent_dim),
+                    path: norm_path,
+                });
+            }
+            None => {}
         }
         let policy = Self::init(spec, norm, device);
         let model = checkpoint::load_weights(policy.model, &dir.join(WEIGHTS_FILE))?;

@@ -250,7 +250,14 @@ impl<'a> PolicyRunner<'a> {
             .flat_map(|i| self.proprio[i].iter().copied())
             .collect();
         proprio.extend_from_slice(&self.privileged);
-        Ok(self.policy.act(&proprio, tactile.as_deref(), &self.current))
+        let actions = self.policy.act(&proprio, tactile.as_deref(), &self.current);
+        if actions.iter().any(|v| !v.is_finite()) {
+            return Err(ModelError::Observation {
+                field: "frame",
+                reason: "the policy's actions for it are not finite".into(),
+            });
+        }
+        Ok(actions)
     }
 }
 

@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ModelError, Result};
+use crate::limits::{self, MAX_BATCH, MAX_STEPS};
 
 /// How a model is optimised. Defaults are the encoder's `default` preset; each
 /// model's presets override what differs.
@@ -60,18 +61,16 @@ impl Default for TrainConfig {
 impl TrainConfig {
     /// Refuses values that cannot work; `prefix` names the config section.
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        let positive = [
-            ("steps", self.steps),
-            ("batch_size", self.batch_size),
-            ("log_every", self.log_every),
-            ("valid_batches", self.valid_batches),
-            ("save_every", self.save_every),
-        ];
-        for (name, value) in positive {
-            if value == 0 {
-                return Err(ModelError::config(format!("{prefix}.{name}"), value, "must be at least 1"));
-            }
-        }
+        limits::counts(
+            prefix,
+            &[
+                ("steps", self.steps, MAX_STEPS),
+                ("batch_size", self.batch_size, MAX_BATCH),
+                ("log_every", self.log_every, usize::MAX),
+                ("valid_batches", self.valid_batches, usize::MAX),
+                ("save_every", self.save_every, usize::MAX),
+            ],
+        )?;
         if !(self.lr.is_finite() && self.lr > 0.0) {
             return Err(ModelError::config(format!("{prefix}.lr"), self.lr, "must be finite and positive"));
         }

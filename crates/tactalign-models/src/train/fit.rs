@@ -133,6 +133,12 @@ where
 
     let metrics_path = run.join(METRICS_FILE);
     let start = match (checkpoint::last_checkpoint(run)?, resume) {
+        (Some((step, _)), true) if step > cfg.steps => {
+            return Err(ModelError::Input {
+                reason: format!("the last checkpoint is of step {step}, past the config's {} steps", cfg.steps),
+                path: run.into(),
+            });
+        }
         (Some((step, dir)), true) => {
             (model, optimizer) = checkpoint::load_training_state(&dir, model, optimizer)?;
             truncate_metrics(&metrics_path, step)?;
@@ -182,6 +188,15 @@ where
             line.insert("lr".into(), lr);
             line.insert("steps_per_s".into(), rate);
             write_metrics(&mut metrics, &metrics_path, done, "train", &line)?;
+            if !loss.is_finite() {
+                return Err(ModelError::Input {
+                    reason: format!(
+                        "training diverged: the loss is {loss} at step {done} (see {METRICS_FILE}); \
+                         no checkpoint of it was written"
+                    ),
+                    path: run.into(),
+                });
+            }
             bar.set_message(format!("loss {loss:.4}"));
             timer = Instant::now();
             timed_steps = 0;
