@@ -81,9 +81,12 @@ impl ForceArgs {
     }
 }
 
+/// `tactalign --version`: the version and the commit it was built from.
+const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (commit ", env!("TACTALIGN_COMMIT"), ")");
+
 /// TactAlign: tactile human-to-robot policy transfer.
 #[derive(Debug, Parser)]
-#[command(name = "tactalign", version, about, long_about = None)]
+#[command(name = "tactalign", version = VERSION, about, long_about = None)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -72,3 +72,14 @@ fn sample_refuses_to_overwrite_without_the_flag() {
     assert!(text(&out).contains("refusing to overwrite"), "{}", text(&out));
     assert!(tactalign(&["sample", "--frames", "5", "--out", "ds", "--overwrite"], dir.path()).status.success());
 }
+
+#[test]
+fn help_says_what_the_tool_does_and_version_names_the_commit() {
+    let out = tactalign(&["--help"], Path::new("."));
+    assert!(out.status.success());
+    let help = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(help.starts_with("Turn tactile-glove demonstrations into policies"), "{help}");
+    let out = tactalign(&["--version"], Path::new("."));
+    let version = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(version.starts_with(&format!("tactalign {} (commit ", env!("CARGO_PKG_VERSION"))), "{version}");
+}
