@@ -196,6 +196,11 @@ def main(out: Path):
     cases["unknown_category"] = (dict(episodes=replace(ep, "tactalign/category", pa.array(["seen_by_both", "seen"]))),
                                  ["episode 1", "tactalign/category", "meta/episodes/chunk-000/file-000.parquet"])
 
+    baselines = pa.array([[1.0], None], pa.list_(pa.float32()))
+    cases["short_session_baseline"] = (dict(episodes=replace(ep, "tactalign/session_baseline", baselines)),
+                                       ["episode 0", "tactalign/session_baseline", "has 1 values, expected 12",
+                                        "meta/episodes/chunk-000/file-000.parquet"])
+
     i = info(data.num_rows); i["codebase_version"] = "v2.1"
     cases["unknown_version"] = (dict(info_json=i), ["v2.1", "meta/info.json"])
 

@@ -1177,6 +1177,7 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
                 episodes * frames <= 10_000_000,
                 "--episodes {episodes} x --frames {frames} is more than the 10,000,000 frames a sample dataset may have"
             );
+            let _lock = tactalign_data::lock::OutputLock::acquire(&out)?;
             let dataset = sample_dataset(embodiment, episodes, frames, seed)?;
             write_dataset(&dataset, &out, &WriteOptions { overwrite, ..WriteOptions::default() })
                 .with_context(|| format!("cannot write dataset {}", out.display()))?;

@@ -28,6 +28,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::Parser;
+use tactalign_data::lock::OutputLock;
 use tactalign_data::recording::Embodiment;
 use tactalign_sim::synth::{MANIFEST, Manifest, Preset, Role};
 
@@ -370,7 +371,14 @@ pub fn pipeline_command(w: &mut impl Write, args: &PipelineArgs) -> anyhow::Resu
         Some((_, total)) => *total += secs,
         None => times.push((command.to_string(), secs)),
     };
+    // One pipeline per run directory; each stage locks its own output as well.
+    let _lock = OutputLock::acquire_as(&args.out, "pipeline")?;
     if args.data.is_none() {
+        // A benchmark whose generation was killed while moving into place is finished
+        // first; one killed earlier is generated again.
+        if tactalign_sim::synth::finish_interrupted(&args.out)? {
+            writeln!(w, "finished the benchmark an interrupted synth left in {}", args.out.display())?;
+        }
         let preset = format!("{:?}", args.preset).to_lowercase();
         let seed = args.seed.to_string();
         let synth =

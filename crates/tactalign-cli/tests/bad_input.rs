@@ -224,6 +224,10 @@ fn sizes_past_any_real_run_are_refused_before_allocating() {
     edited["total_frames"] = 10.into();
     std::fs::write(&info, edited.to_string()).unwrap();
     refused(&["info", "ds"], cwd, &["60 rows, more than the 10", "total_frames", "file-000.parquet"]);
+    // ... and one declaring far more frames than its data files could hold.
+    edited["total_frames"] = 400_000_000.into();
+    std::fs::write(&info, edited.to_string()).unwrap();
+    refused(&["info", "ds"], cwd, &["total_frames", "400000000 frames would decode to", "info.json"]);
 
     // Metadata that is not a regular file (a FIFO would block forever).
     std::fs::remove_file(&info).unwrap();

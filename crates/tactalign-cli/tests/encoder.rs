@@ -109,7 +109,7 @@ fn killed_run_resumes_to_the_same_weights_and_encodes() {
         tactalign(&["encode", "--encoder", "full", "--dataset", "bench/force_human", "--out", "x.safetensors"], cwd);
     assert!(!out.status.success());
     let message = text(&out);
-    assert!(message.contains("force_human") && message.contains("does not match"), "{message}");
+    assert!(message.contains("force_human") && message.contains("tactalign.embodiment is human"), "{message}");
     assert!(!cwd.join("x.safetensors").exists());
 }
 

@@ -12,6 +12,7 @@
 pub mod error;
 pub mod lerobot;
 pub mod linalg;
+pub mod lock;
 pub mod pairs;
 pub mod preprocess;
 pub mod preset;

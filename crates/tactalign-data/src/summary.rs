@@ -146,24 +146,34 @@ pub fn summarize(dataset: &Dataset, cfg: &SignalConfig) -> DatasetSummary {
     }
 }
 
+/// `text` read from a dataset, its control characters escaped (`\u{1b}`), so that
+/// printing it cannot move the cursor, clear the terminal or hide a line.
+pub fn printable(text: &str) -> std::borrow::Cow<'_, str> {
+    if !text.chars().any(char::is_control) {
+        return text.into();
+    }
+    text.chars().map(|c| if c.is_control() { c.escape_unicode().to_string() } else { c.to_string() }).collect()
+}
+
 impl std::fmt::Display for DatasetSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(f, "embodiment   {} ({}, {} fps)", self.embodiment, self.sensor, self.fps)?;
+        let p = printable;
+        writeln!(f, "embodiment   {} ({}, {} fps)", self.embodiment, p(&self.sensor), self.fps)?;
         writeln!(f, "episodes     {}", self.episodes)?;
         writeln!(f, "frames       {} ({:.1} s)", self.frames, self.duration_s)?;
         writeln!(f, "features")?;
         for feat in &self.features {
-            writeln!(f, "  {:<28} {:<8} {:?}", feat.name, feat.dtype, feat.shape)?;
+            writeln!(f, "  {:<28} {:<8} {:?}", p(&feat.name), p(&feat.dtype), feat.shape)?;
         }
         writeln!(f, "tasks")?;
         for (task, c) in &self.tasks {
-            writeln!(f, "  {task:<28} {:>5} episodes {:>9} frames", c.episodes, c.frames)?;
+            writeln!(f, "  {:<28} {:>5} episodes {:>9} frames", p(task), c.episodes, c.frames)?;
         }
         writeln!(f, "objects")?;
         for (category, objects) in &self.objects {
             writeln!(f, "  {category}")?;
             for (object, c) in objects {
-                writeln!(f, "    {object:<26} {:>5} episodes {:>9} frames", c.episodes, c.frames)?;
+                writeln!(f, "    {:<26} {:>5} episodes {:>9} frames", p(object), c.episodes, c.frames)?;
             }
         }
         writeln!(f, "contact (post-processed norm >= {})", self.contact_threshold)?;
@@ -174,5 +184,16 @@ impl std::fmt::Display for DatasetSummary {
         writeln!(f, "raw tactile norm per fingertip        {}", r(&self.raw_norm))?;
         writeln!(f, "processed tactile norm per fingertip  {}", r(&self.processed_norm))?;
         write!(f, "object pose known on {:.1} % of frames", 100.0 * self.object_pose_known)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::printable;
+
+    #[test]
+    fn control_characters_from_a_dataset_are_escaped() {
+        assert_eq!(printable("mug ün"), "mug ün");
+        assert_eq!(printable("box\u{1b}[2J\r\n"), "box\\u{1b}[2J\\u{d}\\u{a}");
     }
 }

@@ -58,6 +58,7 @@ bad_cases!(
     frame_index_gap,
     episode_index_gap,
     unknown_category,
+    short_session_baseline,
     unknown_version,
     missing_tactalign_block,
     truncated_parquet,
@@ -71,5 +72,5 @@ fn every_corpus_case_has_a_test() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     cases.sort();
-    assert_eq!(cases.len(), 14, "{cases:?}: add a test for each new case");
+    assert_eq!(cases.len(), 15, "{cases:?}: add a test for each new case");
 }

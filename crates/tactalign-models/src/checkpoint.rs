@@ -252,3 +252,46 @@ fn point_last_at(_parent: &Path, _name: &str) -> Result<()> {
 fn record_err(err: impl std::fmt::Display, path: &Path) -> ModelError {
     ModelError::Record { reason: err.to_string(), path: path.into() }
 }
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+    use safetensors::tensor::TensorView;
+
+    use super::*;
+
+    /// Safetensors bytes of tensors `(name, values)`, float32.
+    fn file(tensors: &[(String, Vec<f32>)]) -> Vec<u8> {
+        let bytes: Vec<Vec<u8>> =
+            tensors.iter().map(|(_, v)| v.iter().flat_map(|x| x.to_le_bytes()).collect()).collect();
+        let views = tensors
+            .iter()
+            .zip(&bytes)
+            .map(|((name, v), b)| (name.clone(), TensorView::new(Dtype::F32, vec![v.len()], b).unwrap()));
+        safetensors::serialize(views, None).unwrap()
+    }
+
+    proptest! {
+        #[test]
+        fn any_non_finite_weight_anywhere_is_refused_by_tensor_and_element(
+            sizes in prop::collection::vec(1usize..40, 1..6),
+            pick in any::<prop::sample::Index>(),
+            bad in prop::sample::select(vec![f32::NAN, f32::INFINITY, f32::NEG_INFINITY]),
+        ) {
+            let mut tensors: Vec<(String, Vec<f32>)> =
+                sizes.iter().enumerate().map(|(i, &n)| (format!("layer{i}.weight"), vec![0.5; n])).collect();
+            let path = Path::new("model.safetensors");
+            prop_assert!(check_weights(&file(&tensors), path).is_ok());
+            let total: usize = sizes.iter().sum();
+            let (mut at, mut t) = (pick.index(total), 0);
+            while at >= tensors[t].1.len() {
+                at -= tensors[t].1.len();
+                t += 1;
+            }
+            tensors[t].1[at] = bad;
+            let err = check_weights(&file(&tensors), path).unwrap_err().to_string();
+            let says = format!("tensor \"layer{t}.weight\" holds {bad} at element {at}");
+            prop_assert!(err.contains(&says) && err.ends_with("(model.safetensors)"), "{}", err);
+        }
+    }
+}

@@ -12,6 +12,7 @@ use crate::error::{ModelError, Result};
 /// Writes `bytes` to `path` through a hidden sibling that is synced and renamed
 /// over it.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    tactalign_data::lock::remove_leftovers(path)?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
     let mut file = std::fs::File::create(&tmp).map_err(ModelError::io("creating file", &tmp))?;

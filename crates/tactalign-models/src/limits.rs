@@ -61,4 +61,50 @@ mod tests {
         assert!(counts("m", &[("a", 0, 4)]).unwrap_err().to_string().contains("m.a = 0"));
         assert!(parameters("m", 1e12).unwrap_err().to_string().contains("invalid config: m"));
     }
+
+    /// Training fields that allocate nothing whatever their size (a seed, periods).
+    const HARMLESS: [&str; 6] = ["seed", "warmup_steps", "log_every", "valid_every", "save_every", "valid_batches"];
+
+    /// Every integer field of `config` (and of its `train`) set to 10^12 in turn:
+    /// `validate` must refuse it, naming a field, before any model is built.
+    fn every_count_past_its_bound_is_refused<C>(config: &C, validate: impl Fn(&C) -> Result<()>)
+    where
+        C: serde::Serialize + serde::de::DeserializeOwned,
+    {
+        let json = serde_json::to_value(config).unwrap();
+        let mut fields = Vec::new();
+        for (name, value) in json.as_object().unwrap() {
+            match value {
+                serde_json::Value::Number(n) if n.is_u64() => fields.push(vec![name.clone()]),
+                serde_json::Value::Object(inner) => {
+                    for (inner_name, v) in inner {
+                        if v.as_u64().is_some() && !HARMLESS.contains(&inner_name.as_str()) {
+                            fields.push(vec![name.clone(), inner_name.clone()]);
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+        assert!(fields.len() >= 5, "{fields:?}");
+        for field in fields {
+            let mut edited = json.clone();
+            let slot = field.iter().fold(&mut edited, |v, key| &mut v[key.as_str()]);
+            *slot = 1_000_000_000_000u64.into();
+            let config: C = serde_json::from_value(edited).unwrap();
+            let err = validate(&config).expect_err(&format!("{field:?} = 10^12 was accepted")).to_string();
+            assert!(err.starts_with("invalid config: "), "{field:?}: {err}");
+        }
+    }
+
+    #[test]
+    fn no_config_field_past_its_bound_gets_through() {
+        use crate::align::flow::FlowConfig;
+        use crate::encoder::EncoderConfig;
+        use crate::policy::PolicyConfig;
+        use tactalign_data::Preset;
+        every_count_past_its_bound_is_refused(&EncoderConfig::preset(Preset::Default), EncoderConfig::validate);
+        every_count_past_its_bound_is_refused(&PolicyConfig::preset(Preset::Default), PolicyConfig::validate);
+        every_count_past_its_bound_is_refused(&FlowConfig::preset(Preset::Default), FlowConfig::validate);
+    }
 }

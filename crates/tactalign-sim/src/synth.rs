@@ -20,6 +20,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tactalign_data::lerobot::{WriteOptions, write_dataset};
+use tactalign_data::lock::OutputLock;
 use tactalign_data::recording::{Dataset, DatasetSpec, Embodiment, EpisodeMeta, ObjectCategory, SensorLayout};
 
 use crate::hand::Hand;
@@ -231,6 +232,11 @@ impl Manifest {
     pub fn read(dir: &Path) -> Result<Self, SynthError> {
         let path = dir.join(MANIFEST);
         let bad = |reason: String| SynthError::Manifest { reason, path: path.clone() };
+        if dir.join(COMMIT).exists() {
+            return Err(bad(
+                "a synth into this directory was killed while replacing the benchmark; run it again to finish".into(),
+            ));
+        }
         let meta = std::fs::metadata(&path).map_err(|e| bad(format!("cannot read it: {e}")))?;
         if !meta.is_file() || meta.len() > 16 << 20 {
             return Err(bad("not a regular file of at most 16 MB".into()));
@@ -383,7 +389,21 @@ fn push_all(dataset: &mut Dataset, demos: &[Demo]) -> Result<(), SynthError> {
 /// Progress callback: (what is being made, done, total).
 pub type Progress<'a> = &'a mut dyn FnMut(&str, usize, usize);
 
+/// Where `synth` stages a new benchmark inside its output directory.
+const STAGING: &str = ".synth.staging";
+/// Where the datasets it replaces wait while a new benchmark moves into place.
+const REPLACED: &str = ".synth.replaced";
+/// Present from the moment the staged benchmark is complete until it is in place.
+const COMMIT: &str = ".synth.commit";
+
 /// Generates the benchmark into `out` and returns its manifest.
+///
+/// All or nothing: the datasets and the manifest are generated into a hidden
+/// staging directory inside `out`, then a commit marker is written and they are
+/// moved into place. A run killed before the marker leaves `out` as it was; one
+/// killed after it is finished by the next `synth` into `out` (or by
+/// [`finish_interrupted`]), and until then [`Manifest::read`] refuses the
+/// directory. One `synth` at a time writes `out` ([`OutputLock`]).
 pub fn synth(
     cfg: &SynthConfig,
     preset: &str,
@@ -398,9 +418,96 @@ pub fn synth(
             path: out.to_path_buf(),
         });
     }
-    if out.exists() && !overwrite {
+    let _lock = OutputLock::acquire(out)?;
+    recover(out)?;
+    let empty = !out.exists() || std::fs::read_dir(out).map_err(io(out))?.next().is_none();
+    if !empty && !overwrite {
         return Err(SynthError::Exists(out.to_path_buf()));
     }
+    let staging = out.join(STAGING);
+    std::fs::create_dir_all(&staging).map_err(io(&staging))?;
+    match generate(cfg, preset, seed, &staging, progress) {
+        Ok(manifest) => {
+            std::fs::File::create(out.join(COMMIT)).and_then(|f| f.sync_all()).map_err(io(&out.join(COMMIT)))?;
+            move_into_place(out)?;
+            Ok(manifest)
+        }
+        Err(err) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            Err(err)
+        }
+    }
+}
+
+/// Finishes a `synth` into `out` that was killed while moving its new benchmark
+/// into place, and removes what one killed earlier left; returns whether there was
+/// anything to finish.
+pub fn finish_interrupted(out: &Path) -> Result<bool, SynthError> {
+    if !out.is_dir() {
+        return Ok(false);
+    }
+    let _lock = OutputLock::acquire(out)?;
+    recover(out)
+}
+
+/// An I/O error on `path`, for `map_err`.
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SynthError {
+    let path = path.to_path_buf();
+    move |source| SynthError::Io { source, path }
+}
+
+fn recover(out: &Path) -> Result<bool, SynthError> {
+    if out.join(COMMIT).exists() {
+        move_into_place(out)?;
+        return Ok(true);
+    }
+    for leftover in [STAGING, REPLACED] {
+        let path = out.join(leftover);
+        if path.exists() {
+            std::fs::remove_dir_all(&path).map_err(io(&path))?;
+        }
+    }
+    Ok(false)
+}
+
+/// Moves every entry of the (complete) staging directory into `out`, the manifest
+/// last, setting aside what it replaces; safe to run again after a kill at any
+/// point, as long as the commit marker is there.
+fn move_into_place(out: &Path) -> Result<(), SynthError> {
+    let (staging, replaced) = (out.join(STAGING), out.join(REPLACED));
+    std::fs::create_dir_all(&replaced).map_err(io(&replaced))?;
+    let mut names: Vec<std::ffi::OsString> = std::fs::read_dir(&staging)
+        .map_err(io(&staging))?
+        .map(|entry| entry.map(|e| e.file_name()))
+        .collect::<Result<_, _>>()
+        .map_err(io(&staging))?;
+    names.sort_by_key(|name| (name == MANIFEST, name.clone()));
+    for name in names {
+        let (new, current, aside) = (staging.join(&name), out.join(&name), replaced.join(&name));
+        if current.exists() {
+            if aside.exists() {
+                std::fs::remove_dir_all(&aside).or_else(|_| std::fs::remove_file(&aside)).map_err(io(&aside))?;
+            }
+            std::fs::rename(&current, &aside).map_err(io(&current))?;
+        }
+        std::fs::rename(&new, &current).map_err(io(&current))?;
+    }
+    std::fs::remove_file(out.join(COMMIT)).map_err(io(&out.join(COMMIT)))?;
+    for dir in [staging, replaced] {
+        std::fs::remove_dir_all(&dir).map_err(io(&dir))?;
+    }
+    Ok(())
+}
+
+/// Generates every dataset and the manifest into the directory `out` (the staging
+/// directory).
+fn generate(
+    cfg: &SynthConfig,
+    preset: &str,
+    seed: u64,
+    out: &Path,
+    progress: Progress<'_>,
+) -> Result<Manifest, SynthError> {
     let mut master = ChaCha8Rng::seed_from_u64(seed);
     let hw = Hardware {
         glove: Glove::new(SensorLayout::glove(), GloveParams::default(), &mut master),
@@ -527,9 +634,51 @@ pub fn synth(
         demonstrator_success: success,
     };
     let path = out.join(MANIFEST);
-    let tmp = out.join(format!(".{MANIFEST}.tmp"));
     let text = serde_json::to_string_pretty(&manifest).unwrap_or_default() + "\n";
-    std::fs::write(&tmp, text).map_err(|source| SynthError::Io { source, path: tmp.clone() })?;
-    std::fs::rename(&tmp, &path).map_err(|source| SynthError::Io { source, path })?;
+    std::fs::write(&path, text).map_err(|source| SynthError::Io { source, path })?;
     Ok(manifest)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(path: &Path, text: &str) {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(path, text).unwrap();
+    }
+
+    fn read(path: &Path) -> String {
+        std::fs::read_to_string(path).unwrap()
+    }
+
+    #[test]
+    fn a_replacement_killed_part_way_through_its_moves_is_finished() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("bench");
+        // Killed after the marker: `a` already moved in (its old copy set aside),
+        // `b` and the manifest still staged; `c` is the old benchmark's alone.
+        write(&out.join("a/data"), "new a");
+        write(&out.join(REPLACED).join("a/data"), "old a");
+        write(&out.join("b/data"), "old b");
+        write(&out.join(STAGING).join("b/data"), "new b");
+        write(&out.join(MANIFEST), "old manifest");
+        write(&out.join(STAGING).join(MANIFEST), "new manifest");
+        write(&out.join("c/data"), "old c");
+        write(&out.join(COMMIT), "");
+        let refused = Manifest::read(&out).unwrap_err().to_string();
+        assert!(refused.contains("run it again to finish"), "{refused}");
+        assert!(finish_interrupted(&out).unwrap());
+        for (file, text) in [("a/data", "new a"), ("b/data", "new b"), (MANIFEST, "new manifest"), ("c/data", "old c")]
+        {
+            assert_eq!(read(&out.join(file)), text, "{file}");
+        }
+        for leftover in [STAGING, REPLACED, COMMIT] {
+            assert!(!out.join(leftover).exists(), "{leftover}");
+        }
+        // Nothing to finish now; a staging directory without the marker is removed.
+        write(&out.join(STAGING).join("d/data"), "half");
+        assert!(!finish_interrupted(&out).unwrap());
+        assert!(!out.join(STAGING).exists() && !out.join("d").exists());
+    }
 }

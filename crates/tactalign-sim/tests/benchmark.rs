@@ -140,7 +140,11 @@ fn tiny_benchmark_is_deterministic_and_loads() {
 
 #[test]
 fn synth_refuses_an_existing_directory() {
+    // An empty directory is a fresh output; one holding anything is not replaced
+    // without --overwrite.
     let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("notes.txt"), "mine").unwrap();
     let err = synth(&SynthConfig::preset(Preset::Tiny), "tiny", 0, tmp.path(), false, &mut |_, _, _| {}).unwrap_err();
     assert!(err.to_string().contains("--overwrite"), "{err}");
+    assert_eq!(std::fs::read_to_string(tmp.path().join("notes.txt")).unwrap(), "mine");
 }

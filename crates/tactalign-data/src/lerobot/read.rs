@@ -115,6 +115,7 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
     // Data files are decoded a few at a time in parallel, in the order episodes use them.
     let mut keys: Vec<(usize, usize)> = episodes.iter().map(|r| (r.chunk, r.file)).collect();
     keys.dedup();
+    check_decoded_size(dir, &keys, &widths, info.total_frames)?;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(4);
     let mut loaded: Vec<((usize, usize), DataFile)> = Vec::new();
     let mut expected_global = 0usize;
@@ -130,9 +131,14 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
         };
         let columns = data.episode(&row, expected_global, &spec)?;
         expected_global += row.length;
-        let (index, path) = (row.index, data.path.clone());
+        let index = row.index;
+        // An episode's metadata is refused naming its `meta/episodes` file; its
+        // frames, naming the data file.
+        let (episodes_file, data_file) = (row.source, data.path.clone());
         dataset.push(row.meta, columns).map_err(|err| match err {
             DataError::Shape { field, reason } => {
+                let path = if field == "session_baseline" { episodes_file } else { data_file };
+                let field = if field == "session_baseline" { "tactalign/session_baseline".into() } else { field };
                 DataError::Invalid { field, reason, at: Location::episode(index), path }
             }
             other => other,
@@ -148,6 +154,37 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
         });
     }
     Ok(dataset)
+}
+
+/// How many times smaller than its decoded rows a data file may be: far past what
+/// any recording compresses to (float sensor data, 2-4 times; constant columns, some
+/// hundreds).
+const MAX_COMPRESSION: u64 = 1_000;
+
+/// Refuses `frames` rows of `widths` floats that would decode to far more than the
+/// data files `keys` hold on disk allow ([`MAX_COMPRESSION`]), before decoding any:
+/// a small file declaring hundreds of millions of frames would exhaust memory.
+fn check_decoded_size(dir: &Path, keys: &[(usize, usize)], widths: &[(&str, usize)], frames: usize) -> Result<()> {
+    let on_disk: u64 = keys
+        .iter()
+        .map(|&(chunk, file)| fs::metadata(dir.join(chunk_file_path("data", chunk, file))).map_or(0, |m| m.len()))
+        .sum();
+    // Four bytes per float, and the five int64 index columns and the timestamp.
+    let row_bytes = 4 * widths.iter().map(|(_, w)| *w as u64).sum::<u64>() + 48;
+    let decoded = (frames as u64).saturating_mul(row_bytes);
+    if decoded > MAX_COMPRESSION.saturating_mul(on_disk).saturating_add(64 << 20) {
+        return Err(DataError::Invalid {
+            field: "total_frames".into(),
+            reason: format!(
+                "{frames} frames would decode to {:.1} GB from {:.1} MB of data files; no recording compresses that far",
+                decoded as f64 / 1e9,
+                on_disk as f64 / 1e6
+            ),
+            at: Location::default(),
+            path: dir.join(INFO_PATH),
+        });
+    }
+    Ok(())
 }
 
 /// Reads the data files `keys` (chunk, file) of `dir`, one thread each.
@@ -328,6 +365,8 @@ struct EpisodeRow {
     file: usize,
     from: usize,
     meta: EpisodeMeta,
+    /// The `meta/episodes` file the row came from.
+    source: PathBuf,
 }
 
 fn episode_files(dir: &Path) -> Result<Vec<PathBuf>> {
@@ -441,6 +480,7 @@ fn read_episodes(dir: &Path, tasks: &[String], max_rows: usize) -> Result<Vec<Ep
                         goal_id: id(goal[r], "tactalign/goal_id")?,
                         session_baseline: baselines[r].clone(),
                     },
+                    source: path.clone(),
                 });
             }
         }

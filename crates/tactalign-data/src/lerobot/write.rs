@@ -89,9 +89,18 @@ pub fn feature_schema(dataset: &Dataset) -> BTreeMap<String, FeatureInfo> {
 
 /// Writes `dataset` to `dir` as a LeRobot v3.0 dataset (see the module docs).
 pub fn write_dataset(dataset: &Dataset, dir: &Path, opts: &WriteOptions) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(DataError::Invalid {
+            field: "output".into(),
+            reason: "a file is there; a dataset is a directory (nothing was moved or replaced)".into(),
+            at: crate::error::Location::default(),
+            path: dir.to_path_buf(),
+        });
+    }
     if dir.exists() && !opts.overwrite {
         return Err(DataError::AlreadyExists { path: dir.to_path_buf() });
     }
+    crate::lock::remove_leftovers(dir)?;
     let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "dataset".into());
     let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     fs::create_dir_all(parent).map_err(io_err("creating directory", parent))?;

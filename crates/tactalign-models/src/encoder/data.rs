@@ -82,14 +82,16 @@ pub fn read_recordings(paths: &[PathBuf]) -> Result<Recordings> {
         match &first {
             None => first = Some((spec.embodiment, layout, spec.fps)),
             Some((embodiment, l, fps)) => {
-                if *embodiment != spec.embodiment || *l != layout || *fps != spec.fps {
+                let differs = if *embodiment != spec.embodiment {
+                    Some(format!("tactalign.embodiment is {}, the first dataset's {embodiment}", spec.embodiment))
+                } else if *fps != spec.fps {
+                    Some(format!("fps is {}, the first dataset's {fps}", spec.fps))
+                } else {
+                    layout.difference(l).map(|d| format!("{d} (the first dataset's)"))
+                };
+                if let Some(differs) = differs {
                     return Err(ModelError::Input {
-                        reason: format!(
-                            "meta/info.json: tactalign.embodiment {} / sensor / fps {} differ from the first dataset's ({} / fps {fps})",
-                            spec.embodiment.name(),
-                            spec.fps,
-                            embodiment.name()
-                        ),
+                        reason: format!("meta/info.json: {differs}; one encoder reads one sensor"),
                         path: path.clone(),
                     });
                 }

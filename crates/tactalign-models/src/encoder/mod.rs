@@ -211,24 +211,25 @@ impl Encoder {
         windows.values.par_chunks(chunk_len).map(encode).collect::<Vec<_>>().concat()
     }
 
+    /// Refuses a dataset (read from `path`) of another embodiment or sensor than
+    /// the encoder was trained on, naming what differs.
+    pub fn check_sensor(&self, spec: &DatasetSpec, path: &Path) -> Result<()> {
+        let differs = if spec.embodiment != self.spec.embodiment {
+            Some(format!("tactalign.embodiment is {}, the encoder's {}", spec.embodiment, self.spec.embodiment))
+        } else {
+            layout_of(spec).difference(&self.spec.layout).map(|d| format!("{d} (the encoder's)"))
+        };
+        match differs {
+            Some(differs) => Err(ModelError::Input { reason: format!("meta/info.json: {differs}"), path: path.into() }),
+            None => Ok(()),
+        }
+    }
+
     /// Latents of every fingertip at every frame of `dataset` (read from `path`).
     pub fn encode_dataset(&self, dataset: &Dataset, path: &Path) -> Result<Latents> {
         let spec = dataset.spec();
         let layout = layout_of(spec);
-        if spec.embodiment != self.spec.embodiment || layout != self.spec.layout {
-            return Err(ModelError::Input {
-                reason: format!(
-                    "meta/info.json: tactalign sensor of a {} dataset with {} taxels at {} fps does not match the {} encoder's ({} taxels, {} frames per window)",
-                    spec.embodiment.name(),
-                    layout.taxels,
-                    spec.fps,
-                    self.spec.embodiment.name(),
-                    self.spec.layout.taxels,
-                    self.spec.layout.frames
-                ),
-                path: path.into(),
-            });
-        }
+        self.check_sensor(spec, path)?;
         let mut windows = Windows::new(layout.frames, layout.taxels * 3);
         for (e, episode) in dataset.episodes().iter().enumerate() {
             let processed = process_episode(spec, episode, &self.spec.signal);

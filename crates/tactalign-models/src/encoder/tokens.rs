@@ -27,6 +27,25 @@ pub struct TokenLayout {
 }
 
 impl TokenLayout {
+    /// What differs between `self` (found) and `expected`, naming the field
+    /// (`None` when they are equal).
+    pub fn difference(&self, expected: &TokenLayout) -> Option<String> {
+        if self.taxels != expected.taxels {
+            return Some(format!("{} taxels per fingertip, expected {}", self.taxels, expected.taxels));
+        }
+        if self.frames != expected.frames {
+            return Some(format!(
+                "{} frames per 0.1 s window (another fps), expected {}",
+                self.frames, expected.frames
+            ));
+        }
+        let pairs = self.taxel_pos_in_fingertip_m.iter().zip(&expected.taxel_pos_in_fingertip_m);
+        pairs
+            .enumerate()
+            .find(|(_, (a, b))| a != b)
+            .map(|(i, (a, b))| format!("tactalign.sensor.taxel_pos_in_fingertip_m[{i}] is {a:?}, expected {b:?}"))
+    }
+
     /// Values in one window, `W * n * 3`.
     pub fn window_len(&self) -> usize {
         self.frames * self.taxels * 3
@@ -149,6 +168,18 @@ mod tests {
         // Taxel 1: frame 0 axes, then frame 1 axes.
         assert_eq!(&tokens[6..], &[10.0, 11.0, 12.0, 110.0, 111.0, 112.0]);
         assert_eq!(skin().position_features(), vec![0.5, 0.0, 0.0, 0.0, -1.0, 0.0]);
+    }
+
+    #[test]
+    fn a_layout_difference_names_the_field_that_differs() {
+        assert_eq!(skin().difference(&skin()), None);
+        let fewer = TokenLayout { taxels: 1, taxel_pos_in_fingertip_m: vec![[0.01, 0.0, 0.0]], ..skin() };
+        assert_eq!(fewer.difference(&skin()).unwrap(), "1 taxels per fingertip, expected 2");
+        let faster = TokenLayout { frames: 10, ..skin() };
+        assert!(faster.difference(&skin()).unwrap().starts_with("10 frames per 0.1 s window"));
+        let moved = TokenLayout { taxel_pos_in_fingertip_m: vec![[0.01, 0.0, 0.0], [0.0, 0.02, 0.0]], ..skin() };
+        let says = moved.difference(&skin()).unwrap();
+        assert!(says.starts_with("tactalign.sensor.taxel_pos_in_fingertip_m[1] is [0.0, 0.02, 0.0]"), "{says}");
     }
 
     #[test]

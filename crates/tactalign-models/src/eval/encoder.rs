@@ -96,15 +96,7 @@ pub(crate) struct Samples {
 pub(crate) fn samples(encoder: &Encoder, dataset: &Dataset, path: &Path, test_share: f64) -> Result<Samples> {
     let spec = dataset.spec();
     let layout = layout_of(spec);
-    if layout != encoder.spec.layout || spec.embodiment != encoder.spec.embodiment {
-        return Err(ModelError::Input {
-            reason: format!(
-                "meta/info.json: a {} dataset does not match the {} encoder",
-                spec.embodiment, encoder.spec.embodiment
-            ),
-            path: path.into(),
-        });
-    }
+    encoder.check_sensor(spec, path)?;
     let per_finger = layout.taxels * 3;
     let fingers = spec.sensor.fingers.len();
     let mut out =

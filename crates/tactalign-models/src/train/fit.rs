@@ -128,6 +128,7 @@ where
         return Err(ModelError::config("device", format!("{device:?}"), "training needs an autodiff device"));
     }
     create_dir(run)?;
+    let _lock = tactalign_data::lock::OutputLock::acquire(run)?;
     let mut optimizer = optimizer(cfg);
     let mut model = model;
 
