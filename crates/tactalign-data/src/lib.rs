@@ -10,6 +10,7 @@
 //! the data layer alone.
 
 pub mod error;
+pub mod files;
 pub mod lerobot;
 pub mod linalg;
 pub mod lock;

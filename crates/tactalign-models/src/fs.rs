@@ -39,17 +39,7 @@ pub const MAX_TENSOR_FILE_BYTES: u64 = 16 << 30;
 /// Reads a regular file of at most `max_bytes` bytes (after following links), so
 /// that a FIFO, a device or an oversized file is refused instead of read without end.
 pub fn read_file(path: &Path, max_bytes: u64) -> Result<Vec<u8>> {
-    let meta = std::fs::metadata(path).map_err(ModelError::io("reading", path))?;
-    if !meta.is_file() {
-        return Err(ModelError::Input { reason: "not a regular file".into(), path: path.into() });
-    }
-    if meta.len() > max_bytes {
-        return Err(ModelError::Input {
-            reason: format!("{} bytes, more than the {max_bytes} such a file may have", meta.len()),
-            path: path.into(),
-        });
-    }
-    std::fs::read(path).map_err(ModelError::io("reading", path))
+    Ok(tactalign_data::files::read_regular(path, max_bytes)?)
 }
 
 /// Reads a JSON file into `T`.

@@ -237,12 +237,8 @@ impl Manifest {
                 "a synth into this directory was killed while replacing the benchmark; run it again to finish".into(),
             ));
         }
-        let meta = std::fs::metadata(&path).map_err(|e| bad(format!("cannot read it: {e}")))?;
-        if !meta.is_file() || meta.len() > 16 << 20 {
-            return Err(bad("not a regular file of at most 16 MB".into()));
-        }
-        let text = std::fs::read_to_string(&path).map_err(|e| bad(format!("cannot read it: {e}")))?;
-        let raw: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(format!("invalid JSON: {e}")))?;
+        let bytes = tactalign_data::files::read_regular(&path, 16 << 20)?;
+        let raw: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| bad(format!("invalid JSON: {e}")))?;
         let version = raw.get("format_version").and_then(serde_json::Value::as_u64);
         if version != Some(MANIFEST_FORMAT) {
             return Err(bad(format!("format_version {version:?} is not supported, expected {MANIFEST_FORMAT}")));

@@ -1,8 +1,7 @@
 //! Reading a LeRobot v3.0 directory into a [`Dataset`], refusing bad input with an
 //! error that names the file, the episode and the field.
 
-use std::fs::{self, File};
-use std::io::Read;
+use std::fs;
 use std::path::{Path, PathBuf};
 
 use arrow::array::{Array, AsArray, FixedSizeListArray, Float32Array, GenericListArray, OffsetSizeTrait, RecordBatch};
@@ -10,6 +9,7 @@ use arrow::datatypes::{DataType, Float32Type, Float64Type, Int32Type, Int64Type}
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use crate::error::{DataError, Location, Result, io_err};
+use crate::files::{open_regular, read_regular};
 use crate::lerobot::schema::{
     CODEBASE_VERSION, EPISODES_DIR, INFO_PATH, InfoJson, TACTALIGN_FORMAT, TASKS_PATH, chunk_file_path, keys,
 };
@@ -25,21 +25,11 @@ pub const MAX_FPS: u32 = 10_000;
 /// Reads and checks `meta/info.json`.
 pub fn read_info(dir: &Path) -> Result<InfoJson> {
     let path = dir.join(INFO_PATH);
-    let mut text = String::new();
     // A metadata file of more than 16 MB is not one LeRobot writes.
-    let limit = 16 << 20;
-    open_regular(&path)?.take(limit + 1).read_to_string(&mut text).map_err(io_err("reading", &path))?;
-    if text.len() as u64 > limit {
-        return Err(DataError::Invalid {
-            field: "file".into(),
-            reason: format!("more than {limit} bytes"),
-            at: Location::default(),
-            path,
-        });
-    }
+    let bytes = read_regular(&path, 16 << 20)?;
     // Check the version before the full schema, so an old dataset gets the right error.
     let raw: serde_json::Value =
-        serde_json::from_str(&text).map_err(|source| DataError::Json { source, path: path.clone() })?;
+        serde_json::from_slice(&bytes).map_err(|source| DataError::Json { source, path: path.clone() })?;
     let version = raw.get("codebase_version").and_then(|v| v.as_str()).unwrap_or("");
     if version != CODEBASE_VERSION {
         return Err(DataError::UnknownVersion { found: version.into(), path });
@@ -270,21 +260,6 @@ fn read_batches(path: &Path, max_rows: usize, declared: &str) -> Result<Vec<Reco
     }
     let reader = builder.with_batch_size(64 * 1024).build().map_err(|e| parquet_err(&e, path))?;
     reader.collect::<Result<Vec<_>, _>>().map_err(|e| parquet_err(&e, path))
-}
-
-/// Opens a regular file (after following links): a FIFO or a device would block
-/// or be read without end.
-fn open_regular(path: &Path) -> Result<File> {
-    let meta = fs::metadata(path).map_err(io_err("opening", path))?;
-    if !meta.is_file() {
-        return Err(DataError::Invalid {
-            field: "file".into(),
-            reason: "not a regular file".into(),
-            at: Location::default(),
-            path: path.into(),
-        });
-    }
-    File::open(path).map_err(io_err("opening", path))
 }
 
 fn column<'a>(batch: &'a RecordBatch, name: &str, path: &Path) -> Result<&'a dyn Array> {
