@@ -18,6 +18,7 @@ use tactalign_data::preprocess::SignalConfig;
 use tactalign_data::recording::{Dataset, Embodiment, Finger, ObjectCategory};
 use tactalign_data::sample::sample_dataset;
 use tactalign_data::summary::summarize;
+use tactalign_data::task::Task;
 use tactalign_models::align::flow::{Flow, FlowConfig, train_flow, train_reflow};
 use tactalign_models::align::pairs::{load_pairs, oracle_recordings, pair_recordings, save_pairs};
 use tactalign_models::encoder::{Encoder, EncoderConfig, resume_spec, train_encoder};
@@ -35,7 +36,6 @@ use tactalign_models::train::TrainConfig;
 use tactalign_models::{Backend, device};
 use tactalign_report::alignment::AlignmentPlots;
 use tactalign_sim::synth::{MANIFEST, Manifest, Preset, Role, SynthConfig, synth};
-use tactalign_sim::tasks::Task;
 
 /// Training allocates and frees activations of megabytes every step; mimalloc
 /// reuses that memory where glibc's malloc maps and zeroes fresh pages each
@@ -1123,7 +1123,7 @@ fn synth_command(
         indicatif::ProgressStyle::with_template("{spinner} {msg:<40} [{bar:30}] {pos}/{len} {elapsed}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let name = format!("{preset:?}").to_lowercase();
+    let name = preset.name();
     let started = std::time::Instant::now();
     let manifest = synth(cfg, &name, seed, out, overwrite, &mut |what, done, total| {
         bar.set_message(what.to_string());

@@ -106,9 +106,8 @@ fn find(manifest: &Manifest, dir: &Path, role: Role, embodiment: Embodiment, tas
 /// The stages after the benchmark exists (they read its manifest), in an order
 /// that runs each after the stages it reads.
 fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Result<Vec<Stage>> {
-    let (out, preset) = (args.out.as_path(), format!("{:?}", args.preset).to_lowercase());
+    let (out, p) = (args.out.as_path(), args.preset.name());
     let (lat, report) = (out.join("latents"), out.join("report"));
-    let p = preset.as_str();
     let mut list = Vec::new();
     let (mut force, mut recordings, mut encoders) = (Vec::new(), Vec::new(), Vec::new());
     for e in [Embodiment::Human, Embodiment::Robot] {
@@ -184,8 +183,8 @@ fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Resu
 /// demonstrations only, Table 3's three, rolled out with the robot encoder); then one
 /// evaluation of them all.
 fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &Path) -> Vec<Stage> {
-    let (out, preset) = (args.out.as_path(), format!("{:?}", args.preset).to_lowercase());
-    let (lat, p) = (out.join("latents"), preset.as_str());
+    let (out, p) = (args.out.as_path(), args.preset.name());
+    let lat = out.join("latents");
     let robot_encoder = out.join("encoder_robot");
     let mut tasks: Vec<&str> = Vec::new();
     for task in manifest.datasets.iter().filter(|d| d.role == Role::Cotrain).filter_map(|d| d.task.as_deref()) {
@@ -379,10 +378,11 @@ pub fn pipeline_command(w: &mut impl Write, args: &PipelineArgs) -> anyhow::Resu
         if tactalign_sim::synth::finish_interrupted(&args.out)? {
             writeln!(w, "finished the benchmark an interrupted synth left in {}", args.out.display())?;
         }
-        let preset = format!("{:?}", args.preset).to_lowercase();
         let seed = args.seed.to_string();
-        let synth =
-            stage(args.out.join(MANIFEST), &["synth", "--preset", &preset, "--seed", &seed, "--out", s(&args.out)]);
+        let synth = stage(
+            args.out.join(MANIFEST),
+            &["synth", "--preset", args.preset.name(), "--seed", &seed, "--out", s(&args.out)],
+        );
         if let Some(a) = pending(w, "benchmark", &synth)? {
             add("synth", run_here(w, "benchmark", &a)?);
         }

@@ -1,11 +1,34 @@
-//! Opening and reading input files safely: regular files only (after following
-//! links), so that a FIFO blocks nothing and a device is not read without end, and
-//! whole-file reads bounded in size.
+//! Files in and out. Reading: regular files only (after following links), so that a
+//! FIFO blocks nothing and a device is not read without end, and whole-file reads
+//! bounded in size. Writing: atomic, so what is on disk is either the old file or the
+//! whole new one, never half of either.
 
 use std::fs::File;
+use std::io::Write;
 use std::path::Path;
 
 use crate::error::{DataError, Location, Result, io_err};
+
+/// Writes `bytes` to `path` through a hidden sibling that is synced and renamed
+/// over it.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    crate::lock::remove_leftovers(path)?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let mut file = File::create(&tmp).map_err(io_err("creating", &tmp))?;
+    file.write_all(bytes).map_err(io_err("writing", &tmp))?;
+    file.sync_all().map_err(io_err("syncing", &tmp))?;
+    drop(file);
+    std::fs::rename(&tmp, path).map_err(io_err("renaming", path))
+}
+
+/// Writes `value` as pretty JSON, ending in a newline, to `path`, atomically.
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
+    let mut text =
+        serde_json::to_string_pretty(value).map_err(|source| DataError::Json { source, path: path.into() })?;
+    text.push('\n');
+    write_atomic(path, text.as_bytes())
+}
 
 /// Opens `path` for reading if it is a regular file.
 pub fn open_regular(path: &Path) -> Result<File> {

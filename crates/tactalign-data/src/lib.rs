@@ -20,6 +20,7 @@ pub mod preset;
 pub mod recording;
 pub mod sample;
 pub mod summary;
+pub mod task;
 
 pub use error::{DataError, Location, Result};
 pub use preset::Preset;

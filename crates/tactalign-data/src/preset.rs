@@ -16,14 +16,32 @@ pub enum Preset {
     Paper,
 }
 
+impl Preset {
+    /// Every preset.
+    pub const ALL: [Preset; 3] = [Preset::Tiny, Preset::Default, Preset::Paper];
+
+    /// The name on the command line and on disk.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Tiny => "tiny",
+            Preset::Default => "default",
+            Preset::Paper => "paper",
+        }
+    }
+}
+
+impl std::fmt::Display for Preset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 impl std::str::FromStr for Preset {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "tiny" => Ok(Preset::Tiny),
-            "default" => Ok(Preset::Default),
-            "paper" => Ok(Preset::Paper),
-            other => Err(format!("unknown preset {other:?}, expected tiny, default or paper")),
-        }
+        Preset::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| format!("unknown preset {s:?}, expected tiny, default or paper"))
     }
 }

@@ -1,7 +1,6 @@
 //! Atomic file writes and JSON files: what is on disk is either the old file or the
 //! whole new one, never half of either.
 
-use std::io::Write;
 use std::path::Path;
 
 use serde::Serialize;
@@ -9,25 +8,14 @@ use serde::de::DeserializeOwned;
 
 use crate::error::{ModelError, Result};
 
-/// Writes `bytes` to `path` through a hidden sibling that is synced and renamed
-/// over it.
+/// Writes `bytes` to `path` atomically ([`tactalign_data::files::write_atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    tactalign_data::lock::remove_leftovers(path)?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let mut file = std::fs::File::create(&tmp).map_err(ModelError::io("creating file", &tmp))?;
-    file.write_all(bytes).map_err(ModelError::io("writing", &tmp))?;
-    file.sync_all().map_err(ModelError::io("syncing", &tmp))?;
-    drop(file);
-    std::fs::rename(&tmp, path).map_err(ModelError::io("renaming", path))
+    Ok(tactalign_data::files::write_atomic(path, bytes)?)
 }
 
-/// Writes `value` as pretty JSON to `path`, atomically.
+/// Writes `value` as pretty JSON to `path`, atomically ([`tactalign_data::files::write_json`]).
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
-    let mut text =
-        serde_json::to_string_pretty(value).map_err(|source| ModelError::Json { source, path: path.into() })?;
-    text.push('\n');
-    write_atomic(path, text.as_bytes())
+    Ok(tactalign_data::files::write_json(path, value)?)
 }
 
 /// The largest JSON file read (configs, statistics, reports), bytes.

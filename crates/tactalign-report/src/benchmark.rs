@@ -261,11 +261,9 @@ pub fn benchmark_report(out: &Path, manifest: &Manifest) -> Result<BenchmarkRepo
     timeseries(&dir.join("trajectories.png"), &panels)?;
 
     let report = BenchmarkReport { norms, force_r2r, force_h2r_naive, naive_error_ratio };
-    let json = serde_json::to_string_pretty(&report).unwrap_or_default() + "\n";
-    let path = dir.join("benchmark.json");
-    std::fs::write(&path, json).map_err(|source| ReportError::Io { source, path })?;
     let path = dir.join("benchmark.md");
     std::fs::write(&path, markdown(&report, manifest)).map_err(|source| ReportError::Io { source, path })?;
+    super::write_json(&dir.join("benchmark.json"), &report)?;
     Ok(report)
 }
 

@@ -50,6 +50,5 @@ pub enum ReportError {
 /// Writes `value` as pretty JSON to `path`, atomically. Reports write it last:
 /// a report whose JSON exists (what the pipeline checks) is complete.
 fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(), ReportError> {
-    let json = serde_json::to_string_pretty(value).map_err(|source| ReportError::Json { source, path: path.into() })?;
-    Ok(tactalign_models::fs::write_atomic(path, (json + "\n").as_bytes())?)
+    Ok(tactalign_data::files::write_json(path, value)?)
 }

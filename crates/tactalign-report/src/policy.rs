@@ -20,10 +20,9 @@ use std::path::{Path, PathBuf};
 use plotters::style::RGBColor;
 use serde::{Deserialize, Serialize};
 use tactalign_data::recording::ObjectCategory;
+use tactalign_data::task::Task;
 use tactalign_models::eval::policy::{ObjectResult, OpenLoop, PolicyEvaluation, Rollout, StepErrors};
-use tactalign_models::fs::write_atomic;
 use tactalign_models::policy::Variant;
-use tactalign_sim::tasks::Task;
 
 use crate::ReportError;
 use crate::plot::{HUMAN, ROBOT, THIRD, TimePanel, timeseries};
@@ -380,10 +379,8 @@ pub fn policy_report(
         .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("rollout_")))
         .collect();
     plots.sort();
-    let json = serde_json::to_string_pretty(&report)
-        .map_err(|source| ReportError::Json { source, path: json_path.clone() })?;
     // Atomic: the file accumulates evaluations that took long to run.
-    write_atomic(&json_path, (json + "\n").as_bytes())?;
+    super::write_json(&json_path, &report)?;
     let md = dir.join("policy.md");
     std::fs::write(&md, markdown(&report, &plots)).map_err(|source| ReportError::Io { source, path: md.clone() })?;
     Ok(md)
@@ -420,9 +417,7 @@ pub fn open_loop_report(dir: &Path, results: &[(String, OpenLoop)]) -> Result<Pa
     let json_path = dir.join("open_loop.json");
     let mut all: BTreeMap<String, OpenLoop> = read_or_default(&json_path)?;
     all.extend(results.iter().cloned());
-    let json =
-        serde_json::to_string_pretty(&all).map_err(|source| ReportError::Json { source, path: json_path.clone() })?;
-    write_atomic(&json_path, (json + "\n").as_bytes())?;
+    super::write_json(&json_path, &all)?;
     let mut s = String::from(
         "# Open-loop action error\n\nRecorded robot demonstrations replayed through each policy: at every \
          control period, the predicted chunk against the actions the demonstrator took next, per chunk step \

@@ -8,9 +8,9 @@
 
 use std::time::Instant;
 
+use tactalign_data::task::Task;
 use tactalign_sim::env::Env;
 use tactalign_sim::objects::seen_object;
-use tactalign_sim::tasks::Task;
 
 fn main() {
     let Some(cheezit) = seen_object(Task::Pivoting) else { return };

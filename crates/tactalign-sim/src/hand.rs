@@ -13,8 +13,17 @@
 use rapier3d::math::{Rotation, Vector};
 use tactalign_data::recording::{Embodiment, GLOVE_TIP, SKIN_TIP};
 
-use crate::tasks::Targets;
 use crate::world::{FingertipParams, World};
+
+/// Where the hand goes: the wrist and every fingertip (see
+/// [`crate::tasks::Command::targets`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Targets {
+    /// Wrist position (m) and canonical rotation (before the embodiment's offset).
+    pub wrist: (Vector, Rotation),
+    /// Each fingertip's commanded position (m) and sensor frame, in sensor order.
+    pub tips: Vec<(Vector, Rotation)>,
+}
 
 /// One fingertip's place in the wrist frame.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -4,8 +4,7 @@
 
 use serde::Serialize;
 use tactalign_data::recording::ObjectCategory;
-
-use crate::tasks::Task;
+use tactalign_data::task::Task;
 
 /// One object: a box for pivoting, an adapter for insertion, a lid and bottle for
 /// lid closing, a bulb for light-bulb screwing.

@@ -629,9 +629,7 @@ fn generate(
         datasets,
         demonstrator_success: success,
     };
-    let path = out.join(MANIFEST);
-    let text = serde_json::to_string_pretty(&manifest).unwrap_or_default() + "\n";
-    std::fs::write(&path, text).map_err(|source| SynthError::Io { source, path })?;
+    tactalign_data::files::write_json(&out.join(MANIFEST), &manifest)?;
     Ok(manifest)
 }
 

@@ -2,9 +2,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use tactalign_data::task::Task;
 use tactalign_sim::env::{Env, EnvError};
 use tactalign_sim::objects::{object, seen_object};
-use tactalign_sim::tasks::Task;
 
 #[test]
 fn expert_at_the_control_rate_succeeds_in_the_environment() {

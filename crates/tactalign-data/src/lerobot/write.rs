@@ -495,8 +495,7 @@ fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
     if let Some(dir) = path.parent() {
         fs::create_dir_all(dir).map_err(io_err("creating directory", dir))?;
     }
-    let text = serde_json::to_string_pretty(value).map_err(|source| DataError::Json { source, path: path.into() })?;
-    fs::write(path, text + "\n").map_err(io_err("writing", path))
+    crate::files::write_json(path, value)
 }
 
 pub(crate) fn parquet_err(err: &dyn std::fmt::Display, path: &Path) -> DataError {

@@ -19,9 +19,9 @@ use std::path::Path;
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use tactalign_data::recording::{Dataset, Embodiment, FrameArray, ObjectCategory};
+use tactalign_data::task::Task;
 use tactalign_sim::env::{Env, Frame, ROBOT_FPS};
 use tactalign_sim::objects::{ObjectSpec, objects_of};
-use tactalign_sim::tasks::Task;
 
 use crate::encoder::Encoder;
 use crate::error::{ModelError, Result};

@@ -26,7 +26,7 @@ use std::path::Path;
 use glam::{Quat, Vec3};
 use tactalign_data::preprocess::{SignalConfig, WindowIndex, process_episode};
 use tactalign_data::recording::{Dataset, Episode, Finger, SensorLayout};
-use tactalign_sim::tasks::Task;
+use tactalign_data::task::Task;
 
 use crate::error::{ModelError, Result};
 use crate::latents::Latents;

@@ -27,7 +27,7 @@ pub use config::PolicyConfig;
 use glam::Quat;
 use serde::{Deserialize, Serialize};
 use tactalign_data::recording::{Finger, SensorLayout};
-use tactalign_sim::tasks::Task;
+use tactalign_data::task::Task;
 
 use crate::checkpoint::{self, Artifacts, CONFIG_FILE, WEIGHTS_FILE};
 use crate::error::{ModelError, Result};

@@ -266,7 +266,7 @@ mod tests {
     use burn::tensor::Device;
     use tactalign_data::Preset;
     use tactalign_data::recording::Finger;
-    use tactalign_sim::tasks::Task;
+    use tactalign_data::task::Task;
 
     use super::*;
     use crate::norm::Standardizer;
