@@ -1125,7 +1125,7 @@ fn synth_command(
     );
     let name = preset.name();
     let started = std::time::Instant::now();
-    let manifest = synth(cfg, &name, seed, out, overwrite, &mut |what, done, total| {
+    let manifest = synth(cfg, name, seed, out, overwrite, &mut |what, done, total| {
         bar.set_message(what.to_string());
         bar.set_length(total as u64);
         bar.set_position(done as u64);

@@ -52,7 +52,8 @@ pub enum DataError {
         path: PathBuf,
     },
 
-    /// A JSON metadata file could not be parsed into its schema.
+    /// A JSON file could not be parsed into its schema (or, writing one, a value could
+    /// not be serialized).
     #[error("invalid JSON: {source} ({})", path.display())]
     Json {
         /// The underlying error, with line and column.

@@ -9,17 +9,24 @@ use std::path::Path;
 
 use crate::error::{DataError, Location, Result, io_err};
 
-/// Writes `bytes` to `path` through a hidden sibling that is synced and renamed
-/// over it.
+/// Writes `bytes` to `path` through a hidden sibling (`.NAME.tmp-PID`, which
+/// [`crate::lock::remove_leftovers`] clears after a crash) that is synced and renamed
+/// over it. `path`'s directory must exist; a link at `path` is replaced, not followed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     crate::lock::remove_leftovers(path)?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let mut file = File::create(&tmp).map_err(io_err("creating", &tmp))?;
-    file.write_all(bytes).map_err(io_err("writing", &tmp))?;
-    file.sync_all().map_err(io_err("syncing", &tmp))?;
-    drop(file);
-    std::fs::rename(&tmp, path).map_err(io_err("renaming", path))
+    let written = (|| {
+        let mut file = File::create(&tmp).map_err(io_err("creating", &tmp))?;
+        file.write_all(bytes).map_err(io_err("writing", &tmp))?;
+        file.sync_all().map_err(io_err("syncing", &tmp))?;
+        drop(file);
+        std::fs::rename(&tmp, path).map_err(io_err("renaming", path))
+    })();
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }
 
 /// Writes `value` as pretty JSON, ending in a newline, to `path`, atomically.
@@ -57,4 +64,33 @@ pub fn read_regular(path: &Path, max_bytes: u64) -> Result<Vec<u8>> {
 
 fn invalid(reason: String, path: &Path) -> DataError {
     DataError::Invalid { field: "file".into(), reason, at: Location::default(), path: path.into() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_is_written_pretty_with_a_newline_and_no_leftover() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.json");
+        let value = serde_json::json!({"b": [1, 2], "a": "x"});
+        write_json(&path, &value).unwrap();
+        write_json(&path, &value).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text, serde_json::to_string_pretty(&value).unwrap() + "\n");
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names, ["a.json"]);
+    }
+
+    #[test]
+    fn a_failed_write_leaves_no_hidden_file() {
+        let dir = tempfile::tempdir().unwrap();
+        // The target is a directory: the rename fails.
+        let path = dir.path().join("taken");
+        std::fs::create_dir_all(path.join("inside")).unwrap();
+        assert!(write_atomic(&path, b"x").is_err());
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names, ["taken"]);
+    }
 }

@@ -92,3 +92,17 @@ impl std::fmt::Display for Task {
         f.write_str(self.name())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_parse_back_and_match_the_serde_names() {
+        for task in Task::ALL {
+            assert_eq!(Task::from_name(task.name()), Some(task));
+            assert_eq!(serde_json::to_string(&task).unwrap(), format!("\"{}\"", task.name()));
+        }
+        assert_eq!(Task::from_name("juggling"), None);
+    }
+}

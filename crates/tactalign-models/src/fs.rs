@@ -1,5 +1,6 @@
-//! Atomic file writes and JSON files: what is on disk is either the old file or the
-//! whole new one, never half of either.
+//! The models' file helpers, returning [`ModelError`]: atomic writes and JSON files
+//! through [`tactalign_data::files`] (what is on disk is either the old file or the
+//! whole new one), bounded reads of regular files, directories.
 
 use std::path::Path;
 

@@ -17,7 +17,7 @@ pub mod policy;
 /// What can go wrong writing a report.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
-    /// A dataset could not be read.
+    /// A dataset could not be read, or a report's JSON written.
     #[error(transparent)]
     Data(#[from] tactalign_data::DataError),
     /// A plot could not be drawn.

@@ -379,10 +379,10 @@ pub fn policy_report(
         .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("rollout_")))
         .collect();
     plots.sort();
-    // Atomic: the file accumulates evaluations that took long to run.
-    super::write_json(&json_path, &report)?;
     let md = dir.join("policy.md");
     std::fs::write(&md, markdown(&report, &plots)).map_err(|source| ReportError::Io { source, path: md.clone() })?;
+    // Last, and atomic: the file accumulates evaluations that took long to run.
+    super::write_json(&json_path, &report)?;
     Ok(md)
 }
 
@@ -417,7 +417,6 @@ pub fn open_loop_report(dir: &Path, results: &[(String, OpenLoop)]) -> Result<Pa
     let json_path = dir.join("open_loop.json");
     let mut all: BTreeMap<String, OpenLoop> = read_or_default(&json_path)?;
     all.extend(results.iter().cloned());
-    super::write_json(&json_path, &all)?;
     let mut s = String::from(
         "# Open-loop action error\n\nRecorded robot demonstrations replayed through each policy: at every \
          control period, the predicted chunk against the actions the demonstrator took next, per chunk step \
@@ -449,6 +448,7 @@ pub fn open_loop_report(dir: &Path, results: &[(String, OpenLoop)]) -> Result<Pa
     }
     let md = dir.join("open_loop.md");
     std::fs::write(&md, s).map_err(|source| ReportError::Io { source, path: md.clone() })?;
+    super::write_json(&json_path, &all)?;
     Ok(md)
 }
 

@@ -10,12 +10,13 @@ use std::process::ExitCode;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tactalign_data::recording::{Embodiment, SensorLayout};
+use tactalign_data::task::Task;
 use tactalign_sim::hand::Hand;
 use tactalign_sim::objects::objects_of;
 use tactalign_sim::record::{RecordOptions, Sensor, record};
 use tactalign_sim::sensors::glove::{Glove, GloveParams};
 use tactalign_sim::sensors::skin::{Skin, SkinParams};
-use tactalign_sim::tasks::{Task, build_scene};
+use tactalign_sim::tasks::build_scene;
 use tactalign_sim::world::World;
 
 fn main() -> ExitCode {

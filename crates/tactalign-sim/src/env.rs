@@ -16,11 +16,12 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rapier3d::math::{Rotation, Vector};
 use tactalign_data::recording::{Embodiment, SensorLayout};
+use tactalign_data::task::Task;
 
 use crate::hand::{Hand, add_fingers, command_fingers};
 use crate::objects::ObjectSpec;
 use crate::sensors::skin::{Skin, SkinParams, SkinSession};
-use crate::tasks::{Command, Scene, Task, WristCommand, build_scene};
+use crate::tasks::{Command, Scene, WristCommand, build_scene};
 use crate::world::{FingertipContact, PHYSICS_DT_S, World};
 
 /// Robot observation rate, frames per second.

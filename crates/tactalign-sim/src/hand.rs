@@ -16,7 +16,7 @@ use tactalign_data::recording::{Embodiment, GLOVE_TIP, SKIN_TIP};
 use crate::world::{FingertipParams, World};
 
 /// Where the hand goes: the wrist and every fingertip (see
-/// [`crate::tasks::Command::targets`]).
+/// [`crate::tasks::scene::Command::targets`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Targets {
     /// Wrist position (m) and canonical rotation (before the embodiment's offset).
@@ -130,7 +130,7 @@ pub fn place_fingers(
     (wrist_pos, tips)
 }
 
-/// Adds the hand's fingertips to `world` at `targets` (see [`crate::tasks::Command::targets`]):
+/// Adds the hand's fingertips to `world` at `targets` (see [`crate::tasks::scene::Command::targets`]):
 /// a gripping fingertip closed by `grip` starts touching, backed off by its
 /// [`FingerPlacement::press_m`]; any other starts where it is commanded.
 pub fn add_fingers(

@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 use tactalign_data::lerobot::{WriteOptions, write_dataset};
 use tactalign_data::lock::OutputLock;
 use tactalign_data::recording::{Dataset, DatasetSpec, Embodiment, EpisodeMeta, ObjectCategory, SensorLayout};
+use tactalign_data::task::Task;
 
 use crate::hand::Hand;
 use crate::objects::{ObjectSpec, objects_of};
@@ -29,7 +30,7 @@ use crate::record::{RecordOptions, Recording, Sensor, record};
 use crate::sensors::glove::{Glove, GloveParams, GloveSession};
 use crate::sensors::skin::{Skin, SkinParams, SkinSession};
 use crate::tasks::touch::{Touch, TouchMode};
-use crate::tasks::{Scene, Task, build_scene};
+use crate::tasks::{Scene, build_scene};
 use crate::world::World;
 
 /// Errors of the benchmark generator.
@@ -63,7 +64,7 @@ pub enum SynthError {
         /// The manifest.
         path: PathBuf,
     },
-    /// I/O on the manifest.
+    /// I/O in the output directory (staging, moving datasets into place).
     #[error("cannot write {}: {source}", path.display())]
     Io {
         /// The error.

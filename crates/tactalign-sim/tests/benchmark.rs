@@ -9,6 +9,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tactalign_data::lerobot::read_dataset;
 use tactalign_data::recording::{Embodiment, SensorLayout};
+use tactalign_data::task::Task;
 use tactalign_sim::hand::Hand;
 use tactalign_sim::objects::{objects_of, seen_object};
 use tactalign_sim::record::{RecordOptions, Sensor, record};
@@ -16,7 +17,7 @@ use tactalign_sim::sensors::glove::{Glove, GloveParams};
 use tactalign_sim::sensors::skin::{Skin, SkinParams};
 use tactalign_sim::synth::{MANIFEST, Manifest, Preset, Role, SynthConfig, synth};
 use tactalign_sim::tasks::pivoting::Pivoting;
-use tactalign_sim::tasks::{Scene, Task, build_scene};
+use tactalign_sim::tasks::{Scene, build_scene};
 use tactalign_sim::world::World;
 
 fn demo(embodiment: Embodiment, task: Task, object: &str, seed: u64) -> (bool, usize) {

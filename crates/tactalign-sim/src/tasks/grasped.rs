@@ -26,7 +26,7 @@ use rapier3d::math::{Rotation, Vector};
 use rapier3d::prelude::*;
 
 use crate::hand::{FingerPlacement, Hand};
-use crate::tasks::WristCommand;
+use crate::tasks::scene::WristCommand;
 use crate::world::{FingertipContact, World};
 
 /// Where one fingertip holds the part, at the start, world frame.

@@ -18,9 +18,9 @@ use rapier3d::prelude::*;
 use crate::hand::{FingerPlacement, Hand};
 use crate::objects::ObjectSpec;
 use crate::sensors::uniform;
-use crate::tasks::INDEX_SLOT;
 use crate::tasks::grasped::{GripPoint, MateExpert, MatePlan, grip_placements, static_box, tilt_rad};
-use crate::tasks::{Command, Scene};
+use crate::tasks::scene::INDEX_SLOT;
+use crate::tasks::scene::{Command, Scene};
 use crate::world::{FingertipContact, World, pose_vector};
 
 /// The outlet's face, metres above the table.
@@ -197,7 +197,7 @@ mod tests {
 
     use super::*;
     use crate::objects::seen_object;
-    use crate::tasks::Task;
+    use tactalign_data::task::Task;
 
     /// The scene with its adapter released upright at `offset` (x) from the hole, the
     /// plug's tip 2 mm above the outlet, after 0.5 s.

@@ -28,7 +28,7 @@ use rapier3d::prelude::*;
 use crate::hand::{FingerPlacement, Hand};
 use crate::objects::ObjectSpec;
 use crate::sensors::{normal, uniform};
-use crate::tasks::{Command, Scene};
+use crate::tasks::scene::{Command, Scene};
 use crate::world::{FingertipContact, World, pose_vector};
 
 /// Where the hand expects the bulb's centre, metres, world frame.
@@ -365,7 +365,7 @@ mod tests {
 
     use super::*;
     use crate::objects::seen_object;
-    use crate::tasks::Task;
+    use tactalign_data::task::Task;
 
     /// The scene with no fingertips, the bulb turned `turned` radians in, after
     /// `seconds` of a torque `torque` (N·m) about -z (turning in).

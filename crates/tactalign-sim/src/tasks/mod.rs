@@ -1,6 +1,7 @@
 //! The task scenes: the factory that builds one, and each task's scene, demonstrator
 //! and success test in its own module. The tasks themselves (names, control rates,
-//! action spaces) are [`tactalign_data::task`]; what scenes share is [`scene`].
+//! action spaces) are [`tactalign_data::task`]; what scenes share is [`scene`] (re-exported
+//! here).
 
 pub mod grasped;
 pub mod insertion;
@@ -11,7 +12,7 @@ pub mod scene;
 pub mod touch;
 
 pub use scene::{Command, INDEX_SLOT, Scene, WristCommand};
-pub use tactalign_data::task::Task;
+use tactalign_data::task::Task;
 
 use crate::world::World;
 

@@ -18,8 +18,8 @@ use rapier3d::prelude::*;
 use crate::hand::{FingerPlacement, Hand};
 use crate::objects::ObjectSpec;
 use crate::sensors::uniform;
-use crate::tasks::INDEX_SLOT;
-use crate::tasks::{Command, Scene, WristCommand};
+use crate::tasks::scene::INDEX_SLOT;
+use crate::tasks::scene::{Command, Scene, WristCommand};
 use crate::world::{FingertipContact, World};
 
 /// How far past its balance angle the box leans on the wall, radians: the wall stands

@@ -14,7 +14,7 @@ use rapier3d::prelude::*;
 
 use crate::hand::{FingerPlacement, Hand};
 use crate::sensors::uniform;
-use crate::tasks::{Command, Scene, WristCommand};
+use crate::tasks::scene::{Command, Scene, WristCommand};
 use crate::world::{FingertipContact, World};
 
 /// Which touching script runs.
