@@ -35,7 +35,7 @@ use tactalign_models::probe::ProbeConfig;
 use tactalign_models::train::TrainConfig;
 use tactalign_models::{Backend, device};
 use tactalign_report::alignment::AlignmentPlots;
-use tactalign_sim::synth::{MANIFEST, Manifest, Preset, Role, SynthConfig, synth};
+use tactalign_sim::synth::{DatasetPaths, MANIFEST, Manifest, Preset, Role, SynthConfig, synth};
 
 /// Training allocates and frees activations of megabytes every step; mimalloc
 /// reuses that memory where glibc's malloc maps and zeroes fresh pages each
@@ -90,7 +90,15 @@ const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (commit ", env!("TACT
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Let a manifest (`--data DIR`) name datasets outside its directory: absolute
+    /// paths, `..` and links out are followed. Without it such a manifest is refused.
+    #[arg(long, global = true)]
+    allow_outside_datasets: bool,
 }
+
+/// Set once from `--allow-outside-datasets`, for every manifest this process reads
+/// (the pipeline's stages included).
+static OUTSIDE_DATASETS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 #[derive(Debug, Subcommand)]
 enum Command {
@@ -845,7 +853,13 @@ fn print_alignment(w: &mut impl Write, result: &AlignmentReport) -> anyhow::Resu
 }
 
 fn read_manifest(dir: &Path) -> anyhow::Result<Manifest> {
-    Ok(Manifest::read(dir)?)
+    let paths = if outside_datasets() { DatasetPaths::Anywhere } else { DatasetPaths::Inside };
+    Ok(Manifest::read_with(dir, paths)?)
+}
+
+/// Whether `--allow-outside-datasets` is in force (the pipeline passes it on).
+fn outside_datasets() -> bool {
+    OUTSIDE_DATASETS.load(std::sync::atomic::Ordering::Relaxed)
 }
 
 /// The `cotrain` recording of `task` by `embodiment` a benchmark directory's
@@ -1160,6 +1174,9 @@ fn synth_command(
 }
 
 fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
+    if cli.allow_outside_datasets {
+        OUTSIDE_DATASETS.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
     match cli.command {
         Command::Pipeline { preset, out, data, seed, oracle, policies, jobs } => {
             let oracle = oracle.unwrap_or(data.is_none());

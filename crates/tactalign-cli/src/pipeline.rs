@@ -303,6 +303,7 @@ fn run_side_by_side(
     let (sender, ended) = std::sync::mpsc::channel();
     let cores = std::thread::available_parallelism().map_or(1, usize::from);
     let share_cores = std::env::var_os("RAYON_NUM_THREADS").is_none();
+    let allow_outside = crate::outside_datasets();
     let mut running = 0;
     loop {
         while running < slots && failed.is_empty() {
@@ -318,6 +319,9 @@ fn run_side_by_side(
             std::thread::spawn(move || {
                 let started = Instant::now();
                 let mut command = Command::new(&exe);
+                if allow_outside {
+                    command.arg("--allow-outside-datasets");
+                }
                 if share_cores {
                     command.env("RAYON_NUM_THREADS", threads.to_string());
                 }

@@ -321,6 +321,14 @@ fn a_manifest_is_contained_and_checked_before_any_stage_runs() {
     std::os::unix::fs::symlink(fixture().join("bench/play_robot"), cwd.join("m/linked")).unwrap();
     with(
         &|m| m["datasets"][robot_play]["path"] = "linked".into(),
-        &["\"linked\" leads out of the manifest's directory"],
+        &["\"linked\" leads out of the manifest's directory", "--allow-outside-datasets"],
     );
+    // Asked for, the link and an absolute path out of the directory are followed.
+    let allowed: Vec<&str> = train.iter().copied().chain(["--allow-outside-datasets"]).collect();
+    ok(&allowed, cwd);
+    std::fs::remove_dir_all(cwd.join("e")).unwrap();
+    let mut manifest = original.clone();
+    manifest["datasets"][robot_play]["path"] = fixture().join("bench/play_robot").to_str().unwrap().into();
+    std::fs::write(&path, manifest.to_string()).unwrap();
+    ok(&allowed, cwd);
 }

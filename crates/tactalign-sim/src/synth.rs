@@ -221,6 +221,20 @@ pub struct Manifest {
 /// The manifest's file name inside the output directory.
 pub const MANIFEST: &str = "manifest.json";
 
+/// Where a manifest's datasets may lie.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DatasetPaths {
+    /// Inside the manifest's directory, named by relative paths without `..` (the
+    /// default: a manifest cannot make a stage read elsewhere).
+    #[default]
+    Inside,
+    /// Anywhere: absolute paths, `..` and links out of the directory are followed.
+    Anywhere,
+}
+
+/// How a user lets a manifest name datasets elsewhere.
+const OUTSIDE_HINT: &str = "to use datasets elsewhere, pass --allow-outside-datasets";
+
 /// The manifest format this build reads and writes.
 pub const MANIFEST_FORMAT: u64 = 1;
 
@@ -231,6 +245,11 @@ impl Manifest {
     /// dataset there, and its episode and frame counts those its `meta/info.json`
     /// declares.
     pub fn read(dir: &Path) -> Result<Self, SynthError> {
+        Self::read_with(dir, DatasetPaths::Inside)
+    }
+
+    /// [`Manifest::read`], with the datasets allowed where `paths` says.
+    pub fn read_with(dir: &Path, paths: DatasetPaths) -> Result<Self, SynthError> {
         let path = dir.join(MANIFEST);
         let bad = |reason: String| SynthError::Manifest { reason, path: path.clone() };
         if dir.join(COMMIT).exists() {
@@ -249,17 +268,20 @@ impl Manifest {
         for (i, d) in manifest.datasets.iter().enumerate() {
             let field = format!("datasets[{i}]");
             let rel = Path::new(&d.path);
-            if rel.as_os_str().is_empty() || rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))) {
+            let inside = paths == DatasetPaths::Inside;
+            if rel.as_os_str().is_empty()
+                || (inside && rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))))
+            {
                 return Err(bad(format!(
                     "{field}.path {:?}: a dataset must lie inside the manifest's directory, named by a relative \
-                     path without `..`",
+                     path without `..` ({OUTSIDE_HINT})",
                     d.path
                 )));
             }
             let full = dir.join(rel).canonicalize().map_err(|e| bad(format!("{field}.path {:?}: {e}", d.path)))?;
-            if !full.starts_with(&root) {
+            if inside && !full.starts_with(&root) {
                 return Err(bad(format!(
-                    "{field}.path {:?} leads out of the manifest's directory, to {}",
+                    "{field}.path {:?} leads out of the manifest's directory, to {} ({OUTSIDE_HINT})",
                     d.path,
                     full.display()
                 )));
