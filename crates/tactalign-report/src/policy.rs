@@ -275,19 +275,9 @@ fn light_bulb_table(s: &mut String, report: &PolicyReport) {
 fn object_panel(task: Task, r: &Rollout, title: String) -> TimePanel {
     let poses = &r.trace.object_pose;
     let lines = if task == Task::LightBulb {
-        use tactalign_sim::tasks::light_bulb::{SEAT_TURN_RAD, wrap, yaw_of};
-        let tau = std::f32::consts::TAU;
-        // Turning in is clockwise seen from above (about -z), counted as the scene does.
-        let mut turned = Vec::with_capacity(poses.len());
-        let (mut last, mut sum) = (poses.first().map_or(0.0, yaw_of), 0.0);
-        for p in poses {
-            let yaw = yaw_of(p);
-            sum -= wrap(yaw - last);
-            last = yaw;
-            turned.push(sum / tau);
-        }
-        let seat = vec![SEAT_TURN_RAD / tau; poses.len()];
-        vec![("seated".into(), seat, THIRD), ("turned in [turns]".into(), turned, ROBOT)]
+        use tactalign_sim::tasks::light_bulb::{SEAT_TURN_RAD, turned_in};
+        let seat = vec![SEAT_TURN_RAD / std::f32::consts::TAU; poses.len()];
+        vec![("seated".into(), seat, THIRD), ("turned in [turns]".into(), turned_in(poses), ROBOT)]
     } else {
         let angle = |p: &[f32; 6]| (p[3] * p[3] + p[4] * p[4] + p[5] * p[5]).sqrt();
         vec![

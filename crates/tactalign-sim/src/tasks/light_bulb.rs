@@ -151,6 +151,22 @@ pub fn wrap(angle: f32) -> f32 {
     (angle + std::f32::consts::PI).rem_euclid(tau) - std::f32::consts::PI
 }
 
+/// How far the bulb has turned in at each pose of a trace (positions, rotation
+/// vectors), counted as the scene counts it: the rotation about -z since the first
+/// pose, unwrapped, in turns. The seat lies at [`SEAT_TURN_RAD`] / 2π.
+pub fn turned_in(poses: &[[f32; 6]]) -> Vec<f32> {
+    let (mut last, mut sum) = (poses.first().map_or(0.0, yaw_of), 0.0);
+    poses
+        .iter()
+        .map(|p| {
+            let yaw = yaw_of(p);
+            sum -= wrap(yaw - last);
+            last = yaw;
+            sum / std::f32::consts::TAU
+        })
+        .collect()
+}
+
 impl LightBulb {
     /// Builds the lamp and the bulb in `world` for `object`; the lamp's offset and
     /// the demonstrator's plan are drawn from `rng`, the plan scaled by the hand's
@@ -366,6 +382,17 @@ mod tests {
     use super::*;
     use crate::objects::seen_object;
     use tactalign_data::task::Task;
+
+    #[test]
+    fn turned_in_unwraps_a_clockwise_turn() {
+        // Two turns clockwise seen from above, in steps of 0.5 rad.
+        let steps = (2.0 * std::f32::consts::TAU / 0.5).round() as usize;
+        let poses: Vec<[f32; 6]> = (0..=steps).map(|k| [0.0, 0.0, 0.1, 0.0, 0.0, wrap(-0.5 * k as f32)]).collect();
+        let turns = turned_in(&poses);
+        assert_eq!(turns[0], 0.0);
+        assert!((turns[steps] - 0.5 * steps as f32 / std::f32::consts::TAU).abs() < 1e-4, "{}", turns[steps]);
+        assert!(turns.windows(2).all(|w| w[1] > w[0]));
+    }
 
     /// The scene with no fingertips, the bulb turned `turned` radians in, after
     /// `seconds` of a torque `torque` (N·m) about -z (turning in).
