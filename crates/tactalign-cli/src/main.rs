@@ -19,11 +19,14 @@ use tactalign_data::recording::{Dataset, Embodiment, Finger, ObjectCategory};
 use tactalign_data::sample::sample_dataset;
 use tactalign_data::summary::summarize;
 use tactalign_data::task::Task;
+use tactalign_models::align::LatentMap;
+use tactalign_models::align::baseline::BaselineMaps;
 use tactalign_models::align::flow::{Flow, FlowConfig, train_flow, train_reflow};
 use tactalign_models::align::pairs::{load_pairs, oracle_recordings, pair_recordings, save_pairs};
 use tactalign_models::encoder::{Encoder, EncoderConfig, resume_spec, train_encoder};
 use tactalign_models::eval::alignment::{
-    AlignmentReport, ForceSet, Oracle, OracleForce, euler_steps_sweep, evaluate_alignment, force_transfer,
+    AlignmentReport, Baselines, ForceSet, Oracle, OracleForce, Subsamples, euler_steps_sweep, evaluate_alignment,
+    force_transfer,
 };
 use tactalign_models::eval::embedding::Method;
 use tactalign_models::eval::encoder::{EncoderEvalConfig, evaluate_encoder};
@@ -658,12 +661,19 @@ fn pairs_command(
     let unit = if oracle.is_some() { "samples    " } else { "transitions" };
     writeln!(w, "human {unit}        {:>9}", c.human_transitions)?;
     writeln!(w, "robot {unit}        {:>9}", c.robot_transitions)?;
+    if oracle.is_none() {
+        let (h, r) = (c.human_unknown_pose, c.robot_unknown_pose);
+        writeln!(w, "  left out, pose unknown {h:>9} human, {r} robot")?;
+    }
     writeln!(w, "  with a matching group  {:>9}", c.human_with_group)?;
     if oracle.is_some() {
         writeln!(w, "oracle: {} nearest in force {:>9}", cfg.n_nearest, c.within_delta)?;
     } else {
         writeln!(w, "pairs: {} nearest, S < {} {:>9}", cfg.n_nearest, cfg.delta, c.within_delta)?;
         writeln!(w, "  contact-consistent     {:>9}", c.contact_consistent)?;
+    }
+    for term in &pairs.skipped_terms {
+        writeln!(w, "note: {term} does not vary in the robot's demonstrations, so S leaves it out")?;
     }
     writeln!(w, "wrote {}", out.display())?;
     Ok(())
@@ -758,15 +768,22 @@ fn eval_alignment_command(
     let steps = model.spec.flow.euler_steps;
     let mut sweep: Vec<usize> = [1, 2, 4, 8, 16].into_iter().filter(|&k| k < steps).collect();
     sweep.push(steps);
+    // The maps that use no pairs, fitted on the same latents as the flow.
+    let baselines = BaselineMaps::fit(&h.values, &r.values, h.dim)
+        .with_context(|| format!("cannot fit the baselines on {} and {}", human.display(), robot.display()))?;
+    let protocol = Subsamples { samples, seeds, embedding };
     // Our flow and the oracle's side by side (each on every core as well).
     let (ours, oracle_result) = rayon::join(
         || -> anyhow::Result<_> {
-            let (mut result, embedded) = evaluate_alignment(&h, &r, &pairs, &model, samples, seeds, embedding)?;
+            let (mut result, embedded) = evaluate_alignment(&h, &r, &pairs, &model, Some(&baselines), protocol)?;
             result.euler_steps = euler_steps_sweep(&model, &h, &r, &result, &sweep)?;
             Ok((result, embedded))
         },
         // Only its latent-space figures are reported: the cheap, repeatable 2-D embedding.
-        || oracle.as_ref().map(|o| evaluate_alignment(&h, &r, &Pairs::default(), o, samples, seeds, Method::Pca)),
+        || {
+            let protocol = Subsamples { embedding: Method::Pca, ..protocol };
+            oracle.as_ref().map(|o| evaluate_alignment(&h, &r, &Pairs::default(), o, None, protocol))
+        },
     );
     let (mut result, embedded) = ours?;
     if let (Some(o), Some(o_result)) = (&oracle, oracle_result) {
@@ -792,16 +809,23 @@ fn eval_alignment_command(
                 ForceSet { encoder: &human_model, dataset: &human_data, path: human_force },
             ];
             let cfg = EncoderEvalConfig { probe: ProbeConfig::preset(probe_preset), seeds, test_share: 0.2 };
-            let also: Vec<&Flow> = oracle.iter().collect();
+            // The oracle's flow (if any), then the baselines, through the same probes.
+            let mut also: Vec<&dyn LatentMap> = oracle.iter().map(|o| o as &dyn LatentMap).collect();
+            also.extend(baselines.all().map(|b| b as &dyn LatentMap));
             let measured = force_transfer(&sets[0], &sets[1], &model, &also, &cfg, &report.join("force_probes"))?;
             result.force_l1 = Some(measured.l1);
-            if let (Some(o), Some(h2r_aligned)) = (result.oracle.as_mut(), measured.also.into_iter().next()) {
-                o.force_l1 = Some(OracleForce { h2r_aligned });
+            let mut errors = measured.also.into_iter();
+            if let Some(o) = result.oracle.as_mut() {
+                o.force_l1 = errors.next().map(|h2r_aligned| OracleForce { h2r_aligned });
+            }
+            if let Some(b) = result.baselines.as_mut() {
+                b.all_mut().into_iter().zip(errors).for_each(|(figures, error)| figures.force_l1 = Some(error));
             }
             Some(measured.latents)
         }
         None => None,
     };
+    result.mark_ties();
     // The first subsample of glove latents along the flow, at t = 0, 1/4, .. 1.
     let at: Vec<usize> = (0..=4).map(|k| k * steps / 4).collect();
     let subsample: Vec<f32> =
@@ -842,6 +866,17 @@ fn print_alignment(w: &mut impl Write, result: &AlignmentReport) -> anyhow::Resu
         writeln!(w, "  H->R raw {} -> aligned {}", axes(f.h2r_raw.mean), axes(f.h2r_aligned.mean))?;
         let [a, b, c] = f.h2r_reduction.map(|x| 100.0 * x);
         writeln!(w, "  alignment cuts the H->R error by {a:.0} / {b:.0} / {c:.0} %")?;
+    }
+    for (kind, b) in result.baselines.iter().flat_map(Baselines::all) {
+        let (after, gap, red_2d) = (b.emd_after, 100.0 * b.emd_gap_closed, 100.0 * b.emd_2d.reduction);
+        write!(w, "baseline {}: EMD {after:.3}, gap closed {gap:.1} %, 2-D reduction {red_2d:.1} %", kind.title())?;
+        match &b.force_l1 {
+            Some(f) => writeln!(w, ", force L1 {}", axes(f.mean))?,
+            None => writeln!(w)?,
+        }
+        if !b.matches_flow.is_empty() {
+            writeln!(w, "  matches or beats the flow on: {}", b.matches_flow.join(", "))?;
+        }
     }
     if let Some(o) = &result.oracle {
         writeln!(w, "oracle coupling: EMD(g(H), R) {:.3}, gap closed {:.1} %", o.emd_after, 100.0 * o.emd_gap_closed)?;

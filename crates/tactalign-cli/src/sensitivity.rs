@@ -17,7 +17,7 @@ use tactalign_data::pairs::PairConfig;
 use tactalign_models::Backend;
 use tactalign_models::align::flow::Flow;
 use tactalign_models::align::pairs::{AlignmentRecordings, load_pairs, pairs_config, save_pairs};
-use tactalign_models::eval::alignment::{Sensitivity, SensitivityRow, evaluate_alignment};
+use tactalign_models::eval::alignment::{Sensitivity, SensitivityRow, Subsamples, evaluate_alignment};
 use tactalign_models::eval::embedding::Method;
 use tactalign_report::alignment::paper;
 use tactalign_sim::synth::Preset;
@@ -150,7 +150,8 @@ pub fn sensitivity_command(w: &mut impl Write, args: &SensitivityArgs) -> anyhow
             file.display()
         );
         flow_steps = Some(steps);
-        let (report, _) = evaluate_alignment(&h, &r, &pairs, &flow, args.samples, args.seeds, args.embedding)
+        let protocol = Subsamples { samples: args.samples, seeds: args.seeds, embedding: args.embedding };
+        let (report, _) = evaluate_alignment(&h, &r, &pairs, &flow, None, protocol)
             .with_context(|| format!("cannot evaluate the flow {}", flow_dir.display()))?;
         let row = SensitivityRow::new(cfg.lambda, cfg.delta, &report);
         writeln!(

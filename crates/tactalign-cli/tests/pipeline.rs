@@ -202,6 +202,20 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     }
     assert!(report["oracle"]["emd_gap_closed"].as_f64().unwrap().is_finite(), "{report}");
     assert_eq!(report["oracle"]["force_l1"]["h2r_aligned"]["mean"].as_array().unwrap().len(), 3, "{report}");
+    // The no-pair baselines, on the same subsamples and probes, with their ties to the flow.
+    for name in ["moment_matching", "gaussian_ot"] {
+        let b = &report["baselines"][name];
+        for key in ["emd_after", "emd_reduction", "emd_gap_closed"] {
+            assert!(b[key].as_f64().unwrap().is_finite(), "baselines.{name}.{key}: {report}");
+        }
+        assert!(b["emd_2d"]["reduction"].as_f64().unwrap().is_finite(), "baselines.{name}: {report}");
+        assert_eq!(b["emd_2d"]["subsample_reductions"].as_array().unwrap().len(), 2, "{report}");
+        let force = b["force_l1"]["mean"].as_array().unwrap();
+        assert!(force.len() == 3 && force.iter().all(|v| v.as_f64().unwrap() >= 0.0), "{report}");
+        assert!(b["matches_flow"].is_array(), "{report}");
+    }
+    let md = std::fs::read_to_string(cwd.join("report/alignment.md")).unwrap();
+    assert!(md.contains("| moment matching (no pairs) |") && md.contains("| Gaussian OT (no pairs) |"), "{md}");
     // The tiny flow integrates with 10 steps: the sweep ends at the flow's own.
     let steps: Vec<u64> =
         report["euler_steps"].as_array().unwrap().iter().map(|r| r["steps"].as_u64().unwrap()).collect();

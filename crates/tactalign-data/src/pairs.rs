@@ -130,12 +130,14 @@ pub fn direction<const D: usize>(d: [f64; D]) -> [f64; D] {
 }
 
 /// The transitions of every fingertip of one processed episode, normalised with
-/// `norm`; empty when the object pose is unknown anywhere.
+/// `norm`: one per fingertip and frame `i` whose object pose and fingertip
+/// position are known at `i` and `i + 1` (a pose tracker loses the object on some
+/// frames; those transitions cannot be formed and are left out).
 pub fn transitions(episode: u32, processed: &ProcessedEpisode, norm: &PoseNorm, lambda: f64) -> Vec<Transition> {
-    if processed.object_pose.as_slice().iter().any(|v| !v.is_finite()) {
-        return Vec::new();
-    }
     let (tips, object) = norm.apply(processed);
+    let known = |row: &[f32]| row.iter().all(|v| v.is_finite());
+    // Known in the recording: a skipped part normalises to zero whatever it was.
+    let object_known: Vec<bool> = processed.object_pose.rows().map(known).collect();
     let fingers = tips.width() / 3;
     let mut out = Vec::with_capacity(processed.len().saturating_sub(1) * fingers);
     for i in 0..processed.len().saturating_sub(1) {
@@ -143,10 +145,17 @@ pub fn transitions(episode: u32, processed: &ProcessedEpisode, norm: &PoseNorm, 
         else {
             continue;
         };
+        if !(object_known[i] && object_known[i + 1]) {
+            continue;
+        }
         let d_obj = direction([0, 1, 2, 3, 4, 5].map(|a| f64::from(o1[a] - o0[a])));
         for k in 0..fingers {
             let p0 = &t0[3 * k..3 * k + 3];
             let p1 = &t1[3 * k..3 * k + 3];
+            let raw = |row: Option<&[f32]>| row.is_some_and(|r| known(&r[3 * k..3 * k + 3]));
+            if !(raw(processed.fingertip_pos.row(i)) && raw(processed.fingertip_pos.row(i + 1))) {
+                continue;
+            }
             let dp = direction([0, 1, 2].map(|a| f64::from(p1[a] - p0[a])));
             let mut pose = [0.0; 9];
             let mut motion = [0.0; 9];
@@ -172,23 +181,27 @@ pub fn transitions(episode: u32, processed: &ProcessedEpisode, norm: &PoseNorm, 
 /// Transitions grouped by what must match: task, object, reset, goal, fingertip.
 pub type Groups = BTreeMap<(String, String, u32, u32, u8), Vec<Transition>>;
 
-/// Groups the transitions of every episode of `dataset` whose task has a norm.
+/// Groups the transitions of every episode of `dataset` whose task has a norm,
+/// and counts the transitions of those episodes that could not be formed (object
+/// pose or fingertip position unknown at either frame).
 pub fn group_transitions(
     dataset: &Dataset,
     processed: &[ProcessedEpisode],
     norms: &BTreeMap<String, PoseNorm>,
     lambda: f64,
-) -> Groups {
-    let mut groups = Groups::new();
+) -> (Groups, usize) {
+    let (mut groups, mut unknown) = (Groups::new(), 0);
     for (e, (episode, p)) in dataset.episodes().iter().zip(processed).enumerate() {
         let meta = episode.meta();
         let Some(norm) = norms.get(&meta.task) else { continue };
-        for t in transitions(e as u32, p, norm, lambda) {
+        let formed = transitions(e as u32, p, norm, lambda);
+        unknown += p.len().saturating_sub(1) * (p.fingertip_pos.width() / 3) - formed.len();
+        for t in formed {
             let key = (meta.task.clone(), meta.object.clone(), meta.reset_id, meta.goal_id, t.at.finger);
             groups.entry(key).or_default().push(t);
         }
     }
-    groups
+    (groups, unknown)
 }
 
 /// One pseudo-pair.
@@ -205,6 +218,13 @@ pub struct Pair {
 /// How many candidates survive each filter.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct PairCounts {
+    /// Human transitions of paired tasks left out because the object pose or the
+    /// fingertip position is unknown at either frame.
+    #[serde(default)]
+    pub human_unknown_pose: usize,
+    /// The same on the robot side.
+    #[serde(default)]
+    pub robot_unknown_pose: usize,
     /// Human transitions that take part (object pose known, task paired).
     pub human_transitions: usize,
     /// Robot transitions that take part.
@@ -217,6 +237,30 @@ pub struct PairCounts {
     pub contact_consistent: usize,
 }
 
+impl PairCounts {
+    /// Why no pair survived, naming the first filter that removed everything;
+    /// `None` while pairs remain.
+    pub fn why_empty(&self) -> Option<String> {
+        let side = |name: &str, unknown: usize| match unknown {
+            0 => format!("the {name} recording has no transition of a task both recordings hold"),
+            n => format!(
+                "the {name} recording has no transition with a known object pose and fingertip position at both \
+                 frames ({n} left out for an unknown pose)"
+            ),
+        };
+        Some(match self {
+            c if c.contact_consistent > 0 => return None,
+            c if c.human_transitions == 0 => side("human", c.human_unknown_pose),
+            c if c.robot_transitions == 0 => side("robot", c.robot_unknown_pose),
+            c if c.human_with_group == 0 => "no human transition has robot transitions of the same task, object, \
+                                             reset, goal and fingertip"
+                .into(),
+            c if c.within_delta == 0 => "no robot transition lies within S < delta of a human one".into(),
+            _ => "no pair within delta agrees in contact state".into(),
+        })
+    }
+}
+
 /// The pseudo-pairs and the counts behind them.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Pairs {
@@ -224,6 +268,10 @@ pub struct Pairs {
     pub pairs: Vec<Pair>,
     /// Survivors of each filter.
     pub counts: PairCounts,
+    /// Pose parts left out of `S` because the robot's values do not vary, as
+    /// `task: field` ([`PoseNorm::skipped`]).
+    #[serde(default)]
+    pub skipped_terms: Vec<String>,
 }
 
 /// The 18 features a transition is searched by, in the order of the terms of
@@ -1130,6 +1178,39 @@ mod tests {
         assert_eq!(got.len(), 2);
         assert_eq!(pairs.counts.human_with_group, 2);
         assert!((pairs.pairs[0].similarity - (0.01f64 + 0.04).sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_empty_result_names_the_filter_that_removed_everything() {
+        let full = PairCounts {
+            human_unknown_pose: 0,
+            robot_unknown_pose: 0,
+            human_transitions: 10,
+            robot_transitions: 10,
+            human_with_group: 10,
+            within_delta: 5,
+            contact_consistent: 4,
+        };
+        assert_eq!(full.why_empty(), None);
+        // Each filter in turn removes everything, and every later count is zero.
+        let none = PairCounts { within_delta: 0, contact_consistent: 0, ..full };
+        let cases = [
+            (
+                PairCounts { human_transitions: 0, human_unknown_pose: 7, human_with_group: 0, ..none },
+                "human recording has no transition with a known",
+            ),
+            (
+                PairCounts { robot_transitions: 0, human_with_group: 0, ..none },
+                "robot recording has no transition of a task",
+            ),
+            (PairCounts { human_with_group: 0, ..none }, "same task, object"),
+            (none, "within S < delta"),
+            (PairCounts { contact_consistent: 0, ..full }, "contact state"),
+        ];
+        for (counts, says) in cases {
+            let why = counts.why_empty().unwrap();
+            assert!(why.contains(says), "{why}");
+        }
     }
 
     #[test]

@@ -2,13 +2,16 @@
 //! measured (see [`tactalign_models::eval::alignment`]).
 //!
 //! - `latents_2d.png`: the 2-D embedding of H, R and g(H), coloured by embodiment
-//!   and, where force-labelled recordings were given, by normalised force.
+//!   and, where force-labelled recordings were given, by normalised force; then
+//!   the glove latents carried by each no-pair baseline, b(H), beside R.
 //! - `flow_over_t.png`: the glove subsample carried through the flow, t = 0 .. 1.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use tactalign_models::eval::alignment::{AlignmentReport, Embedded, ForceLatents, Sensitivity, SensitivityRow};
+use tactalign_models::eval::alignment::{
+    AlignmentReport, Baselines, Embedded, ForceLatents, Sensitivity, SensitivityRow, TIE_MARGIN,
+};
 use tactalign_models::eval::embedding::Method;
 
 use crate::plot::{Colors, HUMAN, ROBOT, ScatterLayer, ScatterPanel, THIRD, scatter};
@@ -80,6 +83,7 @@ fn draw(dir: &Path, plots: &AlignmentPlots<'_>) -> Result<Vec<String>, ReportErr
     if let Some((latents, ..)) = &force {
         sets.extend(latents.iter().map(Vec::as_slice));
     }
+    sets.extend(e.baselines.iter().map(|(_, b)| b.as_slice()));
     let flat = e.embed(&sets);
     let mut panels = vec![
         ScatterPanel {
@@ -114,6 +118,14 @@ fn draw(dir: &Path, plots: &AlignmentPlots<'_>) -> Result<Vec<String>, ReportErr
                 layers: vec![viridis(&flat[5], human_force, &f.human_force)],
             },
         ]);
+    }
+    // The baselines' sets come after the force panels' three, where those are drawn.
+    let first_baseline = if force.is_some() { 6 } else { 3 };
+    for ((kind, _), b) in e.baselines.iter().zip(&flat[first_baseline..]) {
+        panels.push(ScatterPanel {
+            title: format!("no pairs, {}: b(H) and R", kind.title()),
+            layers: vec![one(&flat[1], ROBOT, "R"), one(b, THIRD, "b(H)")],
+        });
     }
     scatter(&dir.join("latents_2d.png"), &panels, 3, false)?;
     // R and the glove subsample at every snapshot along the flow, embedded together.
@@ -245,6 +257,9 @@ pub fn alignment_report(
         let [a, b, c] = pct(paper::FORCE_REDUCTION);
         let _ = writeln!(s, "| paper: cut by alignment | {a} | {b} | {c} |\n");
     }
+    if let Some(b) = &r.baselines {
+        baselines_table(&mut s, r, b);
+    }
     for png in pngs {
         let _ = writeln!(s, "![{png}]({png})\n");
     }
@@ -252,6 +267,57 @@ pub fn alignment_report(
     std::fs::write(&path, s).map_err(|source| ReportError::Io { source, path: path.clone() })?;
     write_json(&dir.join("alignment.json"), report)?;
     Ok(path)
+}
+
+/// The flow beside the maps that use no pairs, and every figure on which one of
+/// them matches or beats it.
+fn baselines_table(s: &mut String, r: &AlignmentReport, b: &Baselines) {
+    let _ = writeln!(
+        s,
+        "Beside maps that use no pairs (SPEC 1.7), fitted on the same latents, on the same subsamples and \
+         probes; each 2-D figure embeds its map's subsamples as the flow's are:\n"
+    );
+    let force = r.force_l1.as_ref().map(|f| f.h2r_aligned.mean);
+    let axes = |m: Option<[f64; 3]>| m.map_or(" | | ".into(), |m| format!("{:.3} | {:.3} | {:.3}", m[0], m[1], m[2]));
+    let _ = writeln!(s, "| map | EMD(g(H), R) | gap closed | 2-D reduction | force L1 Fx | Fy | Fz (N) |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(
+        s,
+        "| the flow (pairs) | {:.3} | {:.1} % | {:.1} % | {} |",
+        r.emd_after,
+        100.0 * r.emd_gap_closed,
+        100.0 * r.emd_2d.reduction,
+        axes(force)
+    );
+    for (kind, f) in b.all() {
+        let _ = writeln!(
+            s,
+            "| {} (no pairs) | {:.3} | {:.1} % | {:.1} % | {} |",
+            kind.title(),
+            f.emd_after,
+            100.0 * f.emd_gap_closed,
+            100.0 * f.emd_2d.reduction,
+            axes(f.force_l1.as_ref().map(|m| m.mean))
+        );
+    }
+    let _ = writeln!(s);
+    let ties: Vec<String> = b
+        .all()
+        .iter()
+        .filter(|(_, f)| !f.matches_flow.is_empty())
+        .map(|(kind, f)| format!("{} on {}", kind.title(), f.matches_flow.join(", ")))
+        .collect();
+    let margin = 100.0 * TIE_MARGIN;
+    let _ = if ties.is_empty() {
+        writeln!(s, "The flow beats both baselines on every figure by more than {margin:.0} %.\n")
+    } else {
+        writeln!(
+            s,
+            "**A map without pairs matches or beats the flow** (within {margin:.0} %): {}. There the pairs add \
+             nothing an affine map does not.\n",
+            ties.join("; ")
+        )
+    };
 }
 
 /// Writes `sensitivity.json` and `sensitivity.md` into `dir`; returns the

@@ -6,6 +6,12 @@
 //! separately for fingertip positions (all fingertips pooled), object positions and
 //! object rotation vectors. The same statistics normalise both embodiments:
 //! `p~ = (p - mean) / max_axis_std`.
+//!
+//! A part that never moves in the robot's demonstrations (an object that is pushed
+//! but never turns: a plug into a socket) carries nothing about the transition, and
+//! dividing by its zero spread is undefined: such a part is *skipped*, normalised
+//! to zero on both sides, so that it drops out of the similarity `S`, and
+//! [`PoseNorm::skipped`] names it for the stage's output.
 
 use std::collections::BTreeMap;
 
@@ -15,19 +21,32 @@ use crate::error::{DataError, Result};
 use crate::preprocess::ProcessedEpisode;
 use crate::recording::FrameArray;
 
+/// The spread below which a part counts as not varying (its units: metres or
+/// radians).
+pub const MIN_SCALE: f64 = 1e-9;
+
 /// Mean and scale of a set of 3-D points.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AxisNorm {
     /// Per-axis mean.
     pub mean: [f32; 3],
-    /// Largest per-axis standard deviation.
+    /// Largest per-axis standard deviation; zero for a part that does not vary in
+    /// the robot data, which is then skipped.
     pub scale: f32,
 }
 
 impl AxisNorm {
-    /// Normalises one point.
+    /// Normalises one point; a skipped part normalises to zero, finite or not.
     pub fn apply(&self, p: [f32; 3]) -> [f32; 3] {
+        if self.is_skipped() {
+            return [0.0; 3];
+        }
         [0, 1, 2].map(|i| (p[i] - self.mean[i]) / self.scale)
+    }
+
+    /// Whether the robot values did not vary, so the part takes no part in `S`.
+    pub fn is_skipped(&self) -> bool {
+        self.scale == 0.0
     }
 }
 
@@ -56,20 +75,15 @@ impl Moments {
         if self.n == 0 {
             return Err(DataError::Shape {
                 field: field.into(),
-                reason: "no finite robot values to normalise by".into(),
+                reason: "no robot frame of this task has a known object pose and finite values to normalise by".into(),
             });
         }
         let n = self.n as f64;
         let mean = self.sum.map(|s| s / n);
         let std = [0, 1, 2].map(|i| (self.sum_sq[i] / n - mean[i] * mean[i]).max(0.0).sqrt());
         let scale = std.into_iter().fold(0.0, f64::max);
-        if scale <= 1e-12 {
-            return Err(DataError::Shape {
-                field: field.into(),
-                reason: "robot values do not vary: scale is zero".into(),
-            });
-        }
-        Ok(AxisNorm { mean: mean.map(|m| m as f32), scale: scale as f32 })
+        let scale = if scale < MIN_SCALE { 0.0 } else { scale as f32 };
+        Ok(AxisNorm { mean: mean.map(|m| m as f32), scale })
     }
 }
 
@@ -85,20 +99,19 @@ pub struct PoseNorm {
 }
 
 impl PoseNorm {
-    /// Fits the statistics on robot episodes of one task; episodes whose object
-    /// pose is unknown anywhere are skipped (they take no part in pairing).
+    /// Fits the statistics on robot episodes of one task, on the frames whose
+    /// object pose is known (only those take part in pairing); a fingertip
+    /// position that is not finite is left out too.
     pub fn fit<'a>(robot: impl IntoIterator<Item = &'a ProcessedEpisode>) -> Result<Self> {
         let (mut tip, mut pos, mut rot) = (Moments::default(), Moments::default(), Moments::default());
         for ep in robot {
-            if ep.object_pose.as_slice().iter().any(|v| !v.is_finite()) {
-                continue;
-            }
-            for row in ep.fingertip_pos.rows() {
-                row.chunks_exact(3).for_each(|p| tip.push(p));
-            }
-            for row in ep.object_pose.rows() {
-                pos.push(&row[0..3]);
-                rot.push(&row[3..6]);
+            for (tips, pose) in ep.fingertip_pos.rows().zip(ep.object_pose.rows()) {
+                if pose.iter().any(|v| !v.is_finite()) {
+                    continue;
+                }
+                tips.chunks_exact(3).for_each(|p| tip.push(p));
+                pos.push(&pose[0..3]);
+                rot.push(&pose[3..6]);
             }
         }
         Ok(Self {
@@ -110,6 +123,16 @@ impl PoseNorm {
 }
 
 impl PoseNorm {
+    /// The parts skipped because the robot's values do not vary, by field name.
+    pub fn skipped(&self) -> Vec<&'static str> {
+        let parts = [
+            ("fingertip_pos", &self.fingertip_pos),
+            ("object_pose.position", &self.object_pos),
+            ("object_pose.rotation", &self.object_rot),
+        ];
+        parts.into_iter().filter(|(_, n)| n.is_skipped()).map(|(name, _)| name).collect()
+    }
+
     /// Normalised fingertip positions `(T, K * 3)` and object poses `(T, 6)` of one
     /// episode of either embodiment (NaN stays NaN).
     pub fn apply(&self, episode: &ProcessedEpisode) -> (FrameArray, FrameArray) {
@@ -208,9 +231,96 @@ mod tests {
         assert_eq!(object.row(1).unwrap(), &[1.0, 1.0, 1.0, 1.0, 1.0, 1.0]);
     }
 
+    /// Two frames of one fingertip and the object, every part moving.
+    fn moving() -> (Vec<f32>, Vec<f32>) {
+        (vec![0.0, 0.0, 0.0, 2.0, 2.0, 2.0], vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 2.0, 2.0, 1.0, 1.0, 1.0])
+    }
+
+    /// `(tips, object)` with part `part` (0 fingertips, 1 object position, 2 object
+    /// rotation) held at a constant.
+    fn with_constant(part: usize) -> (Vec<f32>, Vec<f32>) {
+        let (mut tips, mut object) = moving();
+        match part {
+            0 => tips.iter_mut().for_each(|v| *v = 0.5),
+            _ => object.chunks_exact_mut(3).skip(part - 1).step_by(2).flatten().for_each(|v| *v = 0.5),
+        }
+        (tips, object)
+    }
+
     #[test]
-    fn constant_robot_data_is_refused() {
+    fn a_part_constant_on_the_robot_side_is_skipped() {
+        let names = ["fingertip_pos", "object_pose.position", "object_pose.rotation"];
+        for (part, name) in names.iter().enumerate() {
+            let (tips, object) = with_constant(part);
+            let norm = PoseNorm::fit([&episode(tips, object)]).unwrap();
+            assert_eq!(norm.skipped(), [*name]);
+            // Both sides normalise that part to zero, the others as before.
+            let (tips, object) = moving();
+            let (t, o) = norm.apply(&episode(tips, object));
+            let values: Vec<f32> = t.as_slice().iter().chain(o.as_slice()).copied().collect();
+            assert!(values.iter().all(|v| v.is_finite()), "{name}: {values:?}");
+            let skipped = |row: &[f32], at: usize| row[at..at + 3].iter().all(|&v| v == 0.0);
+            assert!(match part {
+                0 => t.rows().all(|r| skipped(r, 0)),
+                _ => o.rows().all(|r| skipped(r, 3 * (part - 1))),
+            });
+            assert!(o.row(1).unwrap().iter().chain(t.row(1).unwrap()).any(|&v| v != 0.0), "{name}");
+        }
+    }
+
+    #[test]
+    fn a_part_constant_on_the_glove_side_normalises_to_a_constant() {
+        let (tips, object) = moving();
+        let norm = PoseNorm::fit([&episode(tips, object)]).unwrap();
+        assert!(norm.skipped().is_empty());
+        for part in 0..3 {
+            let (tips, object) = with_constant(part);
+            let (t, o) = norm.apply(&episode(tips, object));
+            assert!(t.as_slice().iter().chain(o.as_slice()).all(|v| v.is_finite()), "part {part}");
+            let rows: Vec<&[f32]> = if part == 0 { t.rows().collect() } else { o.rows().collect() };
+            let at = if part == 0 { 0 } else { 3 * (part - 1) };
+            assert_eq!(rows[0][at..at + 3], rows[1][at..at + 3], "part {part}");
+        }
+    }
+
+    #[test]
+    fn similarity_is_defined_with_any_part_constant_on_either_side() {
+        for part in 0..3 {
+            for robot_constant in [true, false] {
+                let (constant, moving) = (with_constant(part), moving());
+                let (robot, human) = if robot_constant { (constant, moving) } else { (moving, constant) };
+                let (robot, human) = (episode(robot.0, robot.1), episode(human.0, human.1));
+                let norm = PoseNorm::fit([&robot]).unwrap();
+                let [r, h] = [&robot, &human].map(|e| crate::pairs::transitions(0, e, &norm, 1.0));
+                assert!(!r.is_empty() && !h.is_empty());
+                for (a, b) in h.iter().flat_map(|a| r.iter().map(move |b| (a, b))) {
+                    let s = crate::pairs::similarity(a, b);
+                    assert!(s.is_finite(), "part {part}, robot constant {robot_constant}: S = {s}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn frames_without_a_pose_are_left_out_and_the_rest_kept() {
+        // Four frames, one fingertip; the tracker lost the object on frame 1.
+        let tips = vec![0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0];
+        let mut object: Vec<f32> = (0..24).map(|i| (i / 6) as f32).collect();
+        object[6..12].fill(f32::NAN);
+        let ep = episode(tips, object);
+        let norm = PoseNorm::fit([&ep]).unwrap();
+        // Frames 0, 2 and 3: fingertip x in {0, 2, 4}, object in {0, 2, 3}.
+        assert_eq!(norm.fingertip_pos.mean, [2.0, 2.0, 2.0]);
+        assert!((norm.object_pos.mean[0] - 5.0 / 3.0).abs() < 1e-6);
+        // Only the transition from frame 2 to 3 has a pose at both ends.
+        let formed = crate::pairs::transitions(0, &ep, &norm, 1.0);
+        assert_eq!(formed.iter().map(|t| t.at.frame).collect::<Vec<_>>(), [2]);
+        assert!(formed[0].pose.iter().chain(&formed[0].motion).all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn robot_data_that_never_moves_skips_every_part() {
         let ep = episode(vec![1.0; 6], vec![1.0; 12]);
-        assert!(PoseNorm::fit([&ep]).is_err());
+        assert_eq!(PoseNorm::fit([&ep]).unwrap().skipped().len(), 3);
     }
 }

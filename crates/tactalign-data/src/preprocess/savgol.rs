@@ -63,10 +63,25 @@ impl SavgolConfig {
         xs.iter().map(|&x| (0..order).map(|k| x.powi(k as i32) * coef[k]).sum()).collect()
     }
 
-    /// Smooths `series` (one channel, evenly sampled). Series shorter than the
-    /// window are left as they are; NaN samples stay NaN and poison only the
-    /// windows that contain them.
+    /// Smooths `series` (one channel, evenly sampled). Non-finite samples (a
+    /// pose tracker that lost the object) stay as they are, and each run of finite
+    /// samples between them is smoothed on its own; runs shorter than the window
+    /// are left as they are.
     pub fn smooth(&self, series: &[f32]) -> Vec<f32> {
+        let mut out = Vec::with_capacity(series.len());
+        let mut rest = series;
+        while !rest.is_empty() {
+            let finite = rest.iter().position(|v| !v.is_finite()).unwrap_or(rest.len());
+            out.extend(self.smooth_run(&rest[..finite]));
+            let gap = rest[finite..].iter().position(|v| v.is_finite()).unwrap_or(rest.len() - finite);
+            out.extend_from_slice(&rest[finite..finite + gap]);
+            rest = &rest[finite + gap..];
+        }
+        out
+    }
+
+    /// [`Self::smooth`] on a run of finite samples.
+    fn smooth_run(&self, series: &[f32]) -> Vec<f32> {
         let n = self.window;
         if series.len() < n {
             return series.to_vec();
@@ -152,5 +167,28 @@ mod tests {
     fn even_window_is_refused() {
         assert!(SavgolConfig { window: 4, polyorder: 2 }.validate().is_err());
         assert!(SavgolConfig { window: 3, polyorder: 3 }.validate().is_err());
+    }
+
+    #[test]
+    fn each_finite_run_is_smoothed_on_its_own() {
+        // A quadratic with a tracker gap of 3 frames: the gap stays NaN, every frame
+        // around it keeps its value (a quadratic passes through), and a run too short
+        // for the window is left as it is.
+        let cfg = SavgolConfig { window: 5, polyorder: 2 };
+        let mut y: Vec<f32> = (0..24).map(|t| 0.25 * (t * t) as f32 - t as f32).collect();
+        let clean = y.clone();
+        y[8..11].fill(f32::NAN);
+        y[14] = f32::INFINITY;
+        let out = cfg.smooth(&y);
+        assert_eq!(out.len(), y.len());
+        for (t, (o, c)) in out.iter().zip(&clean).enumerate() {
+            match t {
+                8..=10 => assert!(o.is_nan(), "{t}"),
+                14 => assert!(o.is_infinite(), "{t}"),
+                _ => assert!((o - c).abs() < 1e-3, "{t}: {o} against {c}"),
+            }
+        }
+        let short = cfg.smooth(&[1.0, f32::NAN, 2.0, 9.0]);
+        assert!(short[0] == 1.0 && short[1].is_nan() && short[2..] == [2.0, 9.0], "{short:?}");
     }
 }

@@ -577,7 +577,7 @@ mod tests {
         let latents = |values| Latents { dim: 2, values, index: (0..n).map(at).collect(), metadata: HashMap::new() };
         let (h, r) = (latents(cloud(&mut rng, -3.0)), latents(cloud(&mut rng, 3.0)));
         let pairs = (0..n).map(|i| Pair { human: at(i), robot: at(rng.random_range(0..n)), similarity: 0.0 }).collect();
-        (h, r, Pairs { pairs, counts: Default::default() })
+        (h, r, Pairs { pairs, ..Default::default() })
     }
 
     #[test]

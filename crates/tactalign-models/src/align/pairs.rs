@@ -4,7 +4,8 @@
 //! The pairs file is safetensors with `int64 (P)` tensors `human_episode`,
 //! `human_frame`, `human_fingertip`, `robot_episode`, `robot_frame`,
 //! `robot_fingertip` and `float64 (P)` `similarity`; its metadata holds the
-//! config and the filter counts as JSON (`config`, `counts`).
+//! config, the filter counts and the pose parts left out of `S` as JSON
+//! (`config`, `counts`, `skipped_terms`).
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -51,24 +52,30 @@ impl AlignmentRecordings {
     pub fn read(human: &Path, robot: &Path) -> Result<Self> {
         let human = processed(read(human, Embodiment::Human)?);
         let robot = processed(read(robot, Embodiment::Robot)?);
-        let norms = fit_task_norms(
-            robot
-                .0
-                .episodes()
-                .iter()
-                .zip(&robot.1)
-                .filter(|(e, _)| e.object_pose_known())
-                .map(|(e, p)| (e.meta().task.as_str(), p)),
-        )?;
+        let norms = fit_task_norms(robot.0.episodes().iter().zip(&robot.1).map(|(e, p)| (e.meta().task.as_str(), p)))?;
         Ok(Self { human, robot, norms })
     }
 
-    /// The pseudo-pairs under `cfg`.
+    /// The pseudo-pairs under `cfg`; none at all is an error that names the
+    /// filter that removed everything.
     pub fn pairs(&self, cfg: &PairConfig) -> Result<Pairs> {
         let groups = |(dataset, processed): &(Dataset, Vec<ProcessedEpisode>)| {
             group_transitions(dataset, processed, &self.norms, cfg.lambda)
         };
-        Ok(pseudo_pairs(&groups(&self.human), &groups(&self.robot), cfg)?)
+        let ((human, human_unknown), (robot, robot_unknown)) = (groups(&self.human), groups(&self.robot));
+        let mut pairs = pseudo_pairs(&human, &robot, cfg)?;
+        pairs.counts.human_unknown_pose = human_unknown;
+        pairs.counts.robot_unknown_pose = robot_unknown;
+        if let Some(why) = pairs.counts.why_empty() {
+            let value = format!("lambda {}, delta {}, {} nearest", cfg.lambda, cfg.delta, cfg.n_nearest);
+            return Err(ModelError::config("pairs", value, format!("no pseudo-pairs: {why}")));
+        }
+        pairs.skipped_terms = self
+            .norms
+            .iter()
+            .flat_map(|(task, norm)| norm.skipped().into_iter().map(move |field| format!("{task}: {field}")))
+            .collect();
+        Ok(pairs)
     }
 }
 
@@ -140,6 +147,7 @@ pub fn save_pairs(pairs: &Pairs, cfg: &PairConfig, path: &Path) -> Result<()> {
     let metadata = HashMap::from([
         ("config".to_string(), serde_json::to_string(cfg).unwrap_or_default()),
         ("counts".to_string(), serde_json::to_string(&pairs.counts).unwrap_or_default()),
+        ("skipped_terms".to_string(), serde_json::to_string(&pairs.skipped_terms).unwrap_or_default()),
     ]);
     let bytes = safetensors::serialize(views, Some(metadata)).map_err(err)?;
     write_atomic(path, &bytes)
@@ -201,11 +209,8 @@ pub fn load_pairs(path: &Path) -> Result<Pairs> {
     let pairs = (0..n)
         .map(|i| Ok(Pair { human: index(0, i)?, robot: index(3, i)?, similarity: similarity[i] }))
         .collect::<Result<Vec<_>>>()?;
-    let counts = header
-        .metadata()
-        .as_ref()
-        .and_then(|m| m.get("counts"))
-        .and_then(|c| serde_json::from_str(c).ok())
-        .unwrap_or_default();
-    Ok(Pairs { pairs, counts })
+    let meta = |key: &str| header.metadata().as_ref().and_then(|m| m.get(key)).map(String::as_str);
+    let counts = meta("counts").and_then(|c| serde_json::from_str(c).ok()).unwrap_or_default();
+    let skipped_terms = meta("skipped_terms").and_then(|c| serde_json::from_str(c).ok()).unwrap_or_default();
+    Ok(Pairs { pairs, counts, skipped_terms })
 }

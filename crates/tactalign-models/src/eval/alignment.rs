@@ -26,6 +26,8 @@ use tactalign_data::pairs::Pairs;
 use tactalign_data::preprocess::WindowIndex;
 use tactalign_data::recording::Dataset;
 
+use crate::align::LatentMap;
+use crate::align::baseline::{AffineMap, Baseline, BaselineMaps};
 use crate::align::flow::Flow;
 use crate::encoder::Encoder;
 use crate::error::{ModelError, Result};
@@ -126,6 +128,83 @@ pub struct AlignmentReport {
     /// The latent-space EMD with fewer Euler steps, where measured.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub euler_steps: Vec<StepsRow>,
+    /// The same figures for the maps that use no pairs, where measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub baselines: Option<Baselines>,
+}
+
+/// A baseline "matches" the flow on a figure when it is within this share of the
+/// flow's figure or better (the reports list every such figure).
+pub const TIE_MARGIN: f64 = 0.05;
+
+/// The no-pair baselines' figures (SPEC 1.7), on the flow's subsamples and probes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Baselines {
+    /// Per-dimension moment matching.
+    pub moment_matching: BaselineFigures,
+    /// The optimal-transport map between the two Gaussians.
+    pub gaussian_ot: BaselineFigures,
+}
+
+impl Baselines {
+    /// Both with their kind, in [`Baseline::ALL`]'s order.
+    pub fn all(&self) -> [(Baseline, &BaselineFigures); 2] {
+        [(Baseline::MomentMatching, &self.moment_matching), (Baseline::GaussianOt, &self.gaussian_ot)]
+    }
+
+    /// Both, mutably, in [`Baseline::ALL`]'s order.
+    pub fn all_mut(&mut self) -> [&mut BaselineFigures; 2] {
+        [&mut self.moment_matching, &mut self.gaussian_ot]
+    }
+}
+
+/// One baseline's alignment figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BaselineFigures {
+    /// `EMD(b(H), R)` in latent space (the report's `emd_before` and floor hold).
+    pub emd_after: f64,
+    /// `1 - emd_after / emd_before`.
+    pub emd_reduction: f64,
+    /// `(emd_before - emd_after) / (emd_before - emd_floor)`.
+    pub emd_gap_closed: f64,
+    /// The 2-D EMD: each subsample's H, b(H), R_a and R_b embedded together, as the
+    /// flow's.
+    pub emd_2d: Emd2d,
+    /// The force probe on glove latents carried by the baseline, `D(b(h))`, newtons
+    /// per axis, where force-labelled recordings were given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub force_l1: Option<MeanStd<[f64; 3]>>,
+    /// The figures on which the baseline matches or beats the flow (within
+    /// [`TIE_MARGIN`]): `emd`, `emd_2d`, `force_fx`, `force_fy`, `force_fz`.
+    #[serde(default)]
+    pub matches_flow: Vec<String>,
+}
+
+impl AlignmentReport {
+    /// Fills each baseline's [`BaselineFigures::matches_flow`] from the figures
+    /// measured so far (call it after the force probe).
+    pub fn mark_ties(&mut self) {
+        let (emd, red_2d) = (self.emd_after, self.emd_2d.reduction);
+        let force = self.force_l1.as_ref().map(|f| f.h2r_aligned.mean);
+        let Some(baselines) = self.baselines.as_mut() else { return };
+        for b in baselines.all_mut() {
+            let mut ties = Vec::new();
+            if b.emd_after <= emd * (1.0 + TIE_MARGIN) {
+                ties.push("emd".to_string());
+            }
+            if b.emd_2d.reduction >= red_2d - TIE_MARGIN * red_2d.abs() {
+                ties.push("emd_2d".to_string());
+            }
+            if let (Some(flow), Some(ours)) = (force, b.force_l1.as_ref()) {
+                for (axis, name) in ["force_fx", "force_fy", "force_fz"].iter().enumerate() {
+                    if ours.mean[axis] <= flow[axis] * (1.0 + TIE_MARGIN) {
+                        ties.push((*name).to_string());
+                    }
+                }
+            }
+            b.matches_flow = ties;
+        }
+    }
 }
 
 /// The ceiling: a flow trained on the oracle coupling (glove and robot samples
@@ -166,6 +245,8 @@ pub struct Embedded {
     pub aligned: Vec<f32>,
     /// Rows of the glove latents in the subsample (for the flow's path).
     pub human_rows: Vec<usize>,
+    /// Glove latents carried by each baseline, where measured.
+    pub baselines: Vec<(Baseline, Vec<f32>)>,
 }
 
 impl Embedded {
@@ -176,19 +257,31 @@ impl Embedded {
     }
 }
 
+/// How the EMD figures are sampled: `seeds` subsamples of `samples` latents per
+/// side, embedded in 2-D with `embedding`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Subsamples {
+    /// Latents per side in each subsample (at most the glove set and half the robot set).
+    pub samples: usize,
+    /// Seeded subsamples averaged.
+    pub seeds: usize,
+    /// How each subsample is embedded in 2-D.
+    pub embedding: Method,
+}
+
 /// Alignment figures for human latents `human` carried by `flow` (its own step
-/// count) and robot latents `robot`, with the latent plots' points. Only the
-/// subsampled glove latents are aligned. `force_l1` is left empty (see
-/// [`force_transfer`]).
+/// count) and robot latents `robot`, with the latent plots' points, and the same
+/// figures for `baselines` on the same subsamples. Only the subsampled glove
+/// latents are aligned. `force_l1` is left empty (see [`force_transfer`]).
 pub fn evaluate_alignment(
     human: &Latents,
     robot: &Latents,
     pairs: &Pairs,
     flow: &Flow,
-    samples: usize,
-    seeds: usize,
-    method: Method,
+    baselines: Option<&BaselineMaps>,
+    protocol: Subsamples,
 ) -> Result<(AlignmentReport, Embedded)> {
+    let Subsamples { samples, seeds, embedding: method } = protocol;
     let d = robot.dim;
     if human.dim != d || flow.spec.latent_dim != d {
         let dims = format!("glove {}, robot {d}, flow {}", human.dim, flow.spec.latent_dim);
@@ -200,6 +293,7 @@ pub fn evaluate_alignment(
     }
     let std = Standardizer::fit(&robot.values, d, 1e-6);
     let (h, r) = (std.apply(&human.values), std.apply(&robot.values));
+    let maps: Vec<&AffineMap> = baselines.map(|b| b.all().to_vec()).unwrap_or_default();
     let pick = |values: &[f32], rows: &[usize]| pick_rows(values, d, rows);
     let align = |rows: &[usize]| std.apply(&flow.align_values(&pick(&human.values, rows), flow.spec.flow.euler_steps));
     // One subsample per seed, on every core.
@@ -214,7 +308,18 @@ pub fn evaluate_alignment(
             for (e, ([hs, gs, ra, rb], dim)) in emds.iter_mut().zip(spaces) {
                 *e = [emd(hs, ra, dim)?, emd(gs, ra, dim)?, emd(rb, ra, dim)?];
             }
-            Ok(Subsample { sets, human_rows: h_rows, emds })
+            // Each baseline on the same rows, embedded with H, R_a and R_b as the flow's g(H).
+            let carried = maps
+                .iter()
+                .map(|m| {
+                    let bs = std.apply(&m.apply(&pick(&human.values, &h_rows)));
+                    let flat = embed(&[&sets[0], &bs, &sets[2], &sets[3]], d, method);
+                    let [h2, b2, ra2, rb2] = [0, 1, 2, 3].map(|i| flat[i].as_slice());
+                    let emds = [emd(&bs, &sets[2], d)?, emd(h2, ra2, 2)?, emd(b2, ra2, 2)?, emd(rb2, ra2, 2)?];
+                    Ok((bs, emds))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            Ok(Subsample { sets, human_rows: h_rows, emds, baselines: carried })
         })
         .collect::<Result<_>>()?;
     // Summed in seed order, so the figures do not depend on the core count.
@@ -251,12 +356,46 @@ pub fn evaluate_alignment(
         force_l1: None,
         oracle: None,
         euler_steps: Vec::new(),
+        baselines: baselines.map(|_| {
+            let [moment_matching, gaussian_ot] =
+                [0, 1].map(|i| baseline_figures(&measured, i, [before, floor], method));
+            Baselines { moment_matching, gaussian_ot }
+        }),
     };
-    let Some(Subsample { sets: [hs, gs, ra, _], human_rows, .. }) = measured.into_iter().next() else {
+    let Some(Subsample { sets: [hs, gs, ra, _], human_rows, baselines: carried, .. }) = measured.into_iter().next()
+    else {
         return Err(ModelError::config("seeds", seeds, "must be at least 1"));
     };
-    let embedded = Embedded { standardizer: std, method, human: hs, robot: ra, aligned: gs, human_rows };
+    let baselines = Baseline::ALL.into_iter().zip(carried.into_iter().map(|(set, _)| set)).collect();
+    let embedded = Embedded { standardizer: std, method, human: hs, robot: ra, aligned: gs, human_rows, baselines };
     Ok((report, embedded))
+}
+
+/// Baseline `i`'s figures over the subsamples, in seed order, given the flow's
+/// latent-space `[before, floor]`.
+fn baseline_figures(measured: &[Subsample], i: usize, [before, floor]: [f64; 2], method: Method) -> BaselineFigures {
+    let n = measured.len().max(1) as f64;
+    let mut sums = [0.0; 4];
+    for m in measured {
+        sums.iter_mut().zip(m.baselines[i].1).for_each(|(sum, v)| *sum += v);
+    }
+    let [after, before_2d, after_2d, floor_2d] = sums.map(|v| v / n);
+    let subsample_reductions = measured.iter().map(|m| 1.0 - m.baselines[i].1[2] / m.baselines[i].1[1]).collect();
+    BaselineFigures {
+        emd_after: after,
+        emd_reduction: 1.0 - after / before,
+        emd_gap_closed: (before - after) / (before - floor),
+        emd_2d: Emd2d {
+            embedding: method,
+            before: before_2d,
+            after: after_2d,
+            floor: floor_2d,
+            reduction: 1.0 - after_2d / before_2d,
+            subsample_reductions,
+        },
+        force_l1: None,
+        matches_flow: Vec::new(),
+    }
 }
 
 /// One seeded subsample of [`evaluate_alignment`].
@@ -268,6 +407,10 @@ struct Subsample {
     /// EMD(H, R_a), EMD(g(H), R_a), EMD(R_b, R_a): in latent space, then on
     /// the 2-D embedding.
     emds: [[f64; 3]; 2],
+    /// Per baseline: b(H) `(n, d)` standardised, and EMD(b(H), R_a) in latent
+    /// space, then EMD(H, R_a), EMD(b(H), R_a) and EMD(R_b, R_a) on its own 2-D
+    /// embedding.
+    baselines: Vec<(Vec<f32>, [f64; 4])>,
 }
 
 /// The `rows` of `(N, d)` row-major `values`, in order.
@@ -392,13 +535,13 @@ pub struct ForceTransfer {
 /// flow (H->R aligned). One run per seed; probes are trained under `work`
 /// (replaced if present).
 ///
-/// `also` are further flows (the oracle's) measured with the same probes: their
-/// H->R aligned errors come back in order.
+/// `also` are further maps (the oracle's flow, the baselines) measured with the
+/// same probes: their H->R aligned errors come back in order.
 pub fn force_transfer(
     robot: &ForceSet<'_>,
     human: &ForceSet<'_>,
     flow: &Flow,
-    also: &[&Flow],
+    also: &[&dyn LatentMap],
     cfg: &EncoderEvalConfig,
     work: &Path,
 ) -> Result<ForceTransfer> {
@@ -406,16 +549,15 @@ pub fn force_transfer(
     let r = encoder::samples(robot.encoder, robot.dataset, robot.path, cfg.test_share)?;
     let h = encoder::samples(human.encoder, human.dataset, human.path, cfg.test_share)?;
     let d = robot.encoder.latent_dim();
-    if human.encoder.latent_dim() != d || std::iter::once(&flow).chain(also).any(|f| f.spec.latent_dim != d) {
+    if human.encoder.latent_dim() != d || flow.dim() != d || also.iter().any(|m| m.dim() != d) {
         let dims = format!("robot {d}, glove {}, flow {}", human.encoder.latent_dim(), flow.spec.latent_dim);
         return Err(ModelError::config("latent_dim", dims, "must agree"));
     }
     let r_latents = robot.encoder.encode_windows(&r.windows);
     let h_latents = human.encoder.encode_windows(&h.windows);
-    // The glove latents through each flow, the flows side by side.
-    let flows: Vec<&Flow> = std::iter::once(flow).chain(also.iter().copied()).collect();
-    let mut carried: Vec<Vec<f32>> =
-        flows.par_iter().map(|f| f.align_values(&h_latents, f.spec.flow.euler_steps)).collect();
+    // The glove latents through each map, the maps side by side.
+    let maps: Vec<&dyn LatentMap> = std::iter::once(flow as &dyn LatentMap).chain(also.iter().copied()).collect();
+    let mut carried: Vec<Vec<f32>> = maps.par_iter().map(|m| m.map_latents(&h_latents)).collect();
     let aligned = carried.remove(0);
     let (x_train, x_test) = (encoder::rows(&r_latents, d, &r.test, false), encoder::rows(&r_latents, d, &r.test, true));
     let (y_train, y_test) = (encoder::rows(&r.force, 3, &r.test, false), encoder::rows(&r.force, 3, &r.test, true));
