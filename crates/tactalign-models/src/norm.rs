@@ -21,19 +21,27 @@ pub struct Standardizer {
 
 impl Standardizer {
     /// Statistics of `(N, width)` row-major values; no std below `min_std`.
+    /// Each column's statistics are over its finite values (a pose unknown on
+    /// some frames); a column with none gets mean 0 and std `min_std`, so its
+    /// statistics are always defined.
     pub fn fit(values: &[f32], width: usize, min_std: f32) -> Self {
         let width = width.max(1);
-        let n = (values.len() / width).max(1) as f64;
+        let mut n = vec![0_u64; width];
         let mut mean = vec![0.0_f64; width];
         let mut sq = vec![0.0_f64; width];
         for row in values.chunks_exact(width) {
-            for ((m, q), &v) in mean.iter_mut().zip(&mut sq).zip(row) {
-                *m += f64::from(v);
-                *q += f64::from(v) * f64::from(v);
+            for (((k, m), q), &v) in n.iter_mut().zip(&mut mean).zip(&mut sq).zip(row) {
+                if v.is_finite() {
+                    *k += 1;
+                    *m += f64::from(v);
+                    *q += f64::from(v) * f64::from(v);
+                }
             }
         }
-        let mean: Vec<f64> = mean.iter().map(|m| m / n).collect();
-        let std = sq.iter().zip(&mean).map(|(q, m)| ((q / n - m * m).max(0.0).sqrt() as f32).max(min_std)).collect();
+        let count = |k: u64| k.max(1) as f64;
+        let mean: Vec<f64> = mean.iter().zip(&n).map(|(m, &k)| m / count(k)).collect();
+        let var = sq.iter().zip(&mean).zip(&n).map(|((q, m), &k)| (q / count(k) - m * m).max(0.0));
+        let std = var.map(|v| (v.sqrt() as f32).max(min_std)).collect();
         Self { mean: mean.into_iter().map(|m| m as f32).collect(), std }
     }
 
@@ -92,6 +100,23 @@ mod tests {
         assert_eq!(s.std, vec![2.0, 1.0]);
         assert_eq!(s.apply(&[4.0, 8.0]), vec![1.0, 1.0]);
         assert!(s.check(2, "s", Path::new("s.json")).is_ok());
+    }
+
+    #[test]
+    fn statistics_are_defined_for_constant_unknown_and_single_rows() {
+        // Column 0 unknown on one row of three, column 1 unknown everywhere.
+        let s = Standardizer::fit(&[1.0, f32::NAN, f32::NAN, f32::NAN, 3.0, f32::INFINITY], 2, 1e-3);
+        assert_eq!((s.mean.clone(), s.std.clone()), (vec![2.0, 0.0], vec![1.0, 1e-3]));
+        // One row (a single-frame set): mean is the row, std the floor.
+        let one = Standardizer::fit(&[4.0, -2.0], 2, 1e-6);
+        assert_eq!((one.mean.clone(), one.std.clone()), (vec![4.0, -2.0], vec![1e-6, 1e-6]));
+        // No rows at all.
+        let none = Standardizer::fit(&[], 3, 0.5);
+        assert_eq!((none.mean.clone(), none.std.clone()), (vec![0.0; 3], vec![0.5; 3]));
+        for st in [s, one, none] {
+            let w = st.mean.len();
+            assert!(st.check(w, "x", Path::new("x.json")).is_ok());
+        }
     }
 
     #[test]
