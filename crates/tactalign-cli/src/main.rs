@@ -1020,10 +1020,10 @@ struct Rollouts {
 }
 
 fn progress_bar(message: String) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::new(1);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} rollouts {elapsed}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    let bar = tactalign_models::progress::bar(
+        1,
+        "{msg:<28} [{bar:30}] {pos}/{len} rollouts {elapsed}",
+        "{msg}: {pos}/{len} rollouts ({elapsed} in, eta {eta})",
     );
     bar.set_message(message);
     bar
@@ -1167,10 +1167,10 @@ fn synth_command(
     out: &Path,
     overwrite: bool,
 ) -> anyhow::Result<()> {
-    let bar = indicatif::ProgressBar::new(1);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} {msg:<40} [{bar:30}] {pos}/{len} {elapsed}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    let bar = tactalign_models::progress::bar(
+        1,
+        "{spinner} {msg:<40} [{bar:30}] {pos}/{len} {elapsed}",
+        "{msg}: {pos}/{len} ({elapsed} in)",
     );
     let name = preset.name();
     let started = std::time::Instant::now();

@@ -97,6 +97,9 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
         cwd,
     );
     assert!(printed.contains(&format!("trained the flow on {kept} pseudo-pairs")), "{printed}");
+    // Its stderr is not a terminal: the progress comes as plain lines, not a bar.
+    let progress = printed.lines().find(|l| l.starts_with("train: ")).unwrap_or_else(|| panic!("{printed}"));
+    assert!(progress.contains("steps") && progress.contains("eta") && !progress.contains('['), "{progress}");
     let printed =
         ok(&["align", "--flow", "flow", "--latents", "lat_human.safetensors", "--out", "aligned.safetensors"], cwd);
     assert!(printed.contains("aligned") && cwd.join("aligned.safetensors").is_file(), "{printed}");

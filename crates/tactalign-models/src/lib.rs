@@ -18,6 +18,7 @@ pub mod limits;
 pub mod norm;
 pub mod policy;
 pub mod probe;
+pub mod progress;
 pub mod train;
 
 pub use burn::tensor::Device;

@@ -44,7 +44,8 @@ use crate::fused::silu;
 use crate::latents::Latents;
 use crate::limits::{self, MAX_LAYERS, MAX_WIDTH};
 use crate::norm::Standardizer;
-use crate::train::{Batches, Objective, StepOutput, TrainConfig, fit, gather_rows, progress_bar};
+use crate::progress::progress_bar;
+use crate::train::{Batches, Objective, StepOutput, TrainConfig, fit, gather_rows};
 
 /// File of the robot latents' standardisation in `pretrained_model/`.
 pub const STANDARDIZER_FILE: &str = "standardizer.json";

@@ -22,6 +22,7 @@ use std::path::{Path, PathBuf};
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 pub use config::EncoderConfig;
+use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use tactalign_data::preprocess::{SignalConfig, Windows, process_episode};
@@ -37,6 +38,7 @@ use crate::encoder::tokens::TokenLayout;
 use crate::error::{ModelError, Result};
 use crate::fs::read_json;
 use crate::latents::Latents;
+use crate::progress::progress_bar;
 use crate::train::fit;
 
 /// Windows per forward pass when encoding.
@@ -196,13 +198,20 @@ impl Encoder {
     /// so the result does not depend on the number of cores. A single chunk
     /// (the policy's real-time step) stays on the calling thread.
     pub fn encode_windows(&self, windows: &Windows) -> Vec<f32> {
+        self.encode_counted(windows, &ProgressBar::hidden())
+    }
+
+    /// [`Self::encode_windows`], counting the windows on `bar`.
+    fn encode_counted(&self, windows: &Windows, bar: &ProgressBar) -> Vec<f32> {
         let width = (windows.frames * windows.per_finger).max(1);
         let encode = |chunk: &[f32]| -> Vec<f32> {
             let x = Tensor::<2>::from_data(
                 TensorData::new(self.norm.apply(chunk), [chunk.len() / width, width]),
                 &self.device,
             );
-            self.model.online.forward(x).into_data().iter::<f32>().collect()
+            let out = self.model.online.forward(x).into_data().iter::<f32>().collect();
+            bar.inc((chunk.len() / width) as u64);
+            out
         };
         let chunk_len = ENCODE_BATCH * width;
         if windows.values.len() <= chunk_len {
@@ -235,7 +244,9 @@ impl Encoder {
             let processed = process_episode(spec, episode, &self.spec.signal);
             windows.push_episode(e as u32, &processed.tactile, 1);
         }
-        let values = self.encode_windows(&windows);
+        let bar = progress_bar(windows.index.len(), "encode", "windows");
+        let values = self.encode_counted(&windows, &bar);
+        bar.finish_and_clear();
         let fingers: Vec<&str> = spec.sensor.fingers.iter().map(|f| f.name()).collect();
         let metadata = HashMap::from([
             ("embodiment".to_string(), spec.embodiment.name().to_string()),

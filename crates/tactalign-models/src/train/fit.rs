@@ -8,7 +8,6 @@ use std::time::Instant;
 use burn::module::Module;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor, TensorData};
-use indicatif::{ProgressBar, ProgressStyle};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -16,22 +15,8 @@ use crate::checkpoint::{self, Artifacts, METRICS_FILE};
 use crate::error::{ModelError, Result};
 use crate::fs::{create_dir, write_atomic};
 use crate::fused::FusedAdamW;
+use crate::progress::progress_bar;
 use crate::train::{TrainConfig, lr_at};
-
-/// The project's progress bar over `len` `unit`s, labelled `prefix` (with the
-/// bar's message, for example the loss, after the count).
-pub fn progress_bar(len: usize, prefix: &'static str, unit: &str) -> ProgressBar {
-    let bar = ProgressBar::new(len as u64);
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
-            "{{prefix}} [{{bar:30}}] {{pos}}/{{len}} {unit} {{msg}} ({{per_sec}}, eta {{eta}})"
-        ))
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
-    bar.set_prefix(prefix);
-    bar
-}
 
 /// The loss of one batch and its named parts for the log.
 pub struct StepOutput {

@@ -16,4 +16,4 @@ mod config;
 mod fit;
 
 pub use config::{TrainConfig, lr_at};
-pub use fit::{Batches, Objective, StepOutput, fit, gather_rows, optimizer, progress_bar, step_rng};
+pub use fit::{Batches, Objective, StepOutput, fit, gather_rows, optimizer, step_rng};
