@@ -323,6 +323,10 @@ fn a_manifest_is_contained_and_checked_before_any_stage_runs() {
         &|m| m["datasets"][robot_play]["path"] = "linked".into(),
         &["\"linked\" leads out of the manifest's directory", "--allow-outside-datasets"],
     );
+    // What a message quotes from the command line or a file cannot drive the terminal.
+    let escape = ["train-encoder", "--embodiment", "robot", "--data", "m\u{1b}[2J", "--out", "e"];
+    let said = refused(&escape, cwd, &["m\\u{1b}[2J"]);
+    assert!(!said.contains('\u{1b}'), "{said:?}");
     // Asked for, the link and an absolute path out of the directory are followed.
     let allowed: Vec<&str> = train.iter().copied().chain(["--allow-outside-datasets"]).collect();
     ok(&allowed, cwd);

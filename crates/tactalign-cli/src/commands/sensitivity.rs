@@ -22,7 +22,11 @@ use tactalign_models::eval::embedding::Method;
 use tactalign_report::alignment::paper;
 use tactalign_sim::synth::Preset;
 
-use crate::{RunArgs, device, read_latents, train_flow_command};
+use tactalign_models::device;
+
+use crate::args::RunArgs;
+use crate::commands::align::train_flow_command;
+use crate::commands::read_latents;
 
 /// What `tactalign sensitivity` was asked to do.
 #[derive(Debug, clap::Args)]

@@ -32,7 +32,9 @@ use tactalign_data::lock::OutputLock;
 use tactalign_data::recording::Embodiment;
 use tactalign_sim::synth::{MANIFEST, Manifest, Preset, Role};
 
-use crate::{Cli, read_manifest, run};
+use crate::args::Cli;
+use crate::commands::read_manifest;
+use crate::run;
 
 /// What `tactalign pipeline` was asked to do.
 pub struct PipelineArgs {
@@ -303,7 +305,7 @@ fn run_side_by_side(
     let (sender, ended) = std::sync::mpsc::channel();
     let cores = std::thread::available_parallelism().map_or(1, usize::from);
     let share_cores = std::env::var_os("RAYON_NUM_THREADS").is_none();
-    let allow_outside = crate::outside_datasets();
+    let allow_outside = crate::commands::outside_datasets();
     let mut running = 0;
     loop {
         while running < slots && failed.is_empty() {

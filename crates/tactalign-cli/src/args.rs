@@ -1,0 +1,506 @@
+//! The command line: every subcommand and flag, with its documentation and
+//! parser (`tactalign --help` prints them).
+
+use std::path::{Path, PathBuf};
+
+use clap::{Parser, Subcommand};
+use tactalign_data::recording::{Embodiment, Finger, ObjectCategory};
+use tactalign_data::task::Task;
+use tactalign_models::Backend;
+use tactalign_models::eval::embedding::Method;
+use tactalign_models::policy::Variant;
+use tactalign_models::train::TrainConfig;
+use tactalign_sim::synth::Preset;
+
+use crate::commands::sensitivity;
+
+/// A count flag's parser: `1..=max`, so that a size past any real run is refused
+/// before anything is allocated.
+pub(crate) fn count(max: u64) -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::new().range(1..=max)
+}
+
+/// Force-labelled recordings of both embodiments with their encoders: a force
+/// probe trained on robot latents is applied to glove latents, raw and aligned.
+/// All four or none.
+#[derive(Debug, clap::Args)]
+pub(crate) struct ForceArgs {
+    /// The robot's force-labelled recording (the benchmark's `force_robot`).
+    #[arg(long, requires_all = ["human_force", "robot_encoder", "human_encoder"])]
+    pub(crate) robot_force: Option<PathBuf>,
+    /// The glove's force-labelled recording (the benchmark's `force_human`).
+    #[arg(long, requires_all = ["robot_force", "robot_encoder", "human_encoder"])]
+    pub(crate) human_force: Option<PathBuf>,
+    /// The robot encoder that made the robot latents.
+    #[arg(long, requires_all = ["robot_force", "human_force", "human_encoder"])]
+    pub(crate) robot_encoder: Option<PathBuf>,
+    /// The glove encoder that made the glove latents.
+    #[arg(long, requires_all = ["robot_force", "human_force", "robot_encoder"])]
+    pub(crate) human_encoder: Option<PathBuf>,
+}
+
+impl ForceArgs {
+    /// Robot recording, glove recording, robot encoder, glove encoder; `None`
+    /// unless all four were given (clap enforces all or none).
+    pub(crate) fn paths(&self) -> Option<[&Path; 4]> {
+        Some([
+            self.robot_force.as_deref()?,
+            self.human_force.as_deref()?,
+            self.robot_encoder.as_deref()?,
+            self.human_encoder.as_deref()?,
+        ])
+    }
+}
+
+/// `tactalign --version`: the version and the commit it was built from.
+pub(crate) const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (commit ", env!("TACTALIGN_COMMIT"), ")");
+
+/// TactAlign: tactile human-to-robot policy transfer.
+#[derive(Debug, Parser)]
+#[command(name = "tactalign", version = VERSION, about, long_about = None)]
+pub(crate) struct Cli {
+    #[command(subcommand)]
+    pub(crate) command: Command,
+    /// Let a manifest (`--data DIR`) name datasets outside its directory: absolute
+    /// paths, `..` and links out are followed. Without it such a manifest is refused.
+    #[arg(long, global = true)]
+    pub(crate) allow_outside_datasets: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub(crate) enum Command {
+    /// The whole method, stage by stage: generate the benchmark (or read `--data`),
+    /// train and evaluate both encoders, encode, pair, train the flow and the oracle's,
+    /// evaluate the alignment (`OUT/report/alignment.{json,md}` and plots); with
+    /// `--policies` also the four policy variants per task and their rollouts. A
+    /// stage whose output exists is skipped (delete it to run it again); training
+    /// resumes from its last checkpoint.
+    Pipeline {
+        /// Size of everything: `tiny` (seconds), `default` (the demo), `paper`.
+        #[arg(long, default_value = "default")]
+        preset: Preset,
+        /// Run directory (datasets too, unless `--data`).
+        #[arg(long)]
+        out: PathBuf,
+        /// A directory with a benchmark-style `manifest.json` naming your own LeRobot
+        /// datasets (roles `play`, `alignment`, `force`, `cotrain`); default: generate
+        /// the benchmark into `--out`.
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Seed of the generated benchmark.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Train the oracle flow on pairs matched by ground-truth force (the ceiling;
+        /// needs force in the alignment recordings). Default: on for the generated
+        /// benchmark, off with `--data`.
+        #[arg(long)]
+        oracle: Option<bool>,
+        /// Also train the four policy variants per task and roll them out.
+        #[arg(long)]
+        policies: bool,
+        /// At most this many stages run side by side, each as its own process
+        /// printing into `OUT/logs/` and starting once the stages it reads have
+        /// ended (1: one after another, in this process). Default: 2 on two or
+        /// more cores.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        jobs: Option<u64>,
+    },
+    /// Summarise a LeRobot v3.0 dataset: episodes, frames, features, tasks,
+    /// objects, contact share per fingertip and tactile norm ranges.
+    Info {
+        /// Dataset directory (the one holding `meta/` and `data/`).
+        dir: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Generate the synthetic benchmark: play data, alignment and co-training
+    /// demonstrations for both embodiments, and the force-labelled sets, as LeRobot
+    /// v3.0 datasets listed in `OUT/manifest.json`.
+    Synth {
+        /// Size: `tiny` (seconds, for tests), `default` (the demo), `paper` (the paper's counts).
+        #[arg(long, default_value = "default")]
+        preset: Preset,
+        /// Random seed; the same seed writes the same bytes.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Write into an existing output directory, replacing its datasets.
+        #[arg(long)]
+        overwrite: bool,
+        /// Record the object pose in every task demonstration, not only in the
+        /// alignment set's (for privileged diagnosis policies, `train-policy
+        /// --privileged`; the default, as the paper, leaves it unknown elsewhere).
+        #[arg(long)]
+        object_pose_everywhere: bool,
+    },
+    /// Write a random but valid dataset (right shapes and ranges, no physics) to
+    /// try the data layer and other tools on, then summarise it.
+    Sample {
+        /// Which embodiment's schema to use.
+        #[arg(long, default_value = "robot")]
+        embodiment: Embodiment,
+        /// Number of episodes.
+        #[arg(long, default_value_t = 4, value_parser = count(10_000))]
+        episodes: usize,
+        /// Frames per episode.
+        #[arg(long, default_value_t = 200, value_parser = count(100_000))]
+        frames: usize,
+        /// Random seed; the same seed writes the same bytes.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output dataset directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Replace an existing dataset at `--out` (only once the new one is complete).
+        #[arg(long)]
+        overwrite: bool,
+    },
+    /// Train one embodiment's tactile encoder (JEPA with an EMA target, plus a
+    /// reconstruction decoder) on its play and alignment recordings. Writes
+    /// `OUT/checkpoints/<step>/{pretrained_model,training_state}`, `OUT/checkpoints/last`
+    /// and `OUT/metrics.jsonl`.
+    TrainEncoder {
+        /// Whose encoder: `human` (glove) or `robot` (skin).
+        #[arg(long)]
+        embodiment: Embodiment,
+        /// A benchmark directory (with `manifest.json`): its `play` and `alignment`
+        /// recordings of the embodiment are used.
+        #[arg(long, conflicts_with = "dataset")]
+        data: Option<PathBuf>,
+        /// Recordings to train on instead of `--data` (repeat the flag).
+        #[arg(long)]
+        dataset: Vec<PathBuf>,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// Encode a recording with a trained encoder: one latent per fingertip per
+    /// frame, written as safetensors (`latents`, `episode_index`, `frame_index`,
+    /// `fingertip`).
+    Encode {
+        /// Encoder: a run directory, a checkpoint directory or a `pretrained_model` directory.
+        #[arg(long)]
+        encoder: PathBuf,
+        /// The recording (LeRobot v3.0 dataset directory).
+        #[arg(long)]
+        dataset: PathBuf,
+        /// Output file (`.safetensors`).
+        #[arg(long)]
+        out: PathBuf,
+        /// `cpu` or `cuda`.
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
+    /// Does the latent carry touch? On a held-out force-labelled recording: the
+    /// decoder's reconstruction error, and a small probe recovering force and
+    /// contact from the latent versus from the raw window. Writes
+    /// `REPORT/encoder_<embodiment>.{json,md}` and the training curves as PNG.
+    EvalEncoder {
+        /// Encoder run directory (its `metrics.jsonl` is plotted; probes are trained under `ENCODER/probes`).
+        #[arg(long)]
+        encoder: PathBuf,
+        /// Held-out recording with force labels (the benchmark's `force_<embodiment>`).
+        #[arg(long)]
+        dataset: PathBuf,
+        /// Report directory [default: `report` beside the encoder run].
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Probe size: `tiny`, `default` or `paper`.
+        #[arg(long, default_value = "default")]
+        preset: Preset,
+        /// Seeded probe runs per input.
+        #[arg(long, default_value_t = 5, value_parser = count(1_000))]
+        seeds: usize,
+        /// `cpu` or `cuda`.
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
+    /// Pseudo-pairs between human and robot alignment recordings from hand–object
+    /// motion (SPEC 1.4): per-task pose normalisation, transition similarity, the N
+    /// nearest robot transitions under delta, the contact filter.
+    Pairs {
+        /// Human alignment recording (object pose known).
+        #[arg(long)]
+        human: PathBuf,
+        /// Robot alignment recording.
+        #[arg(long)]
+        robot: PathBuf,
+        /// Output pairs file (`.safetensors`).
+        #[arg(long)]
+        out: PathBuf,
+        /// Weight of the motion terms in the similarity.
+        #[arg(long, default_value_t = 1.0)]
+        lambda: f64,
+        /// Robot transitions kept per human transition.
+        #[arg(long, default_value_t = 3, value_parser = count(1_000))]
+        n_nearest: usize,
+        /// Largest similarity kept.
+        #[arg(long, default_value_t = 2.0)]
+        delta: f64,
+        /// Pair by ground-truth force instead (the oracle coupling: each glove
+        /// sample with the `--n-nearest` robot samples of the same fingertip nearest
+        /// in force). A ceiling for evaluation, not the method.
+        #[arg(long)]
+        oracle: bool,
+        /// Seed of the oracle's random tie-breaks.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Train the rectified flow that carries glove latents into the robot's latent
+    /// space, on pseudo-pairs (SPEC 1.5).
+    TrainFlow {
+        /// Latents of the human alignment recording (`tactalign encode`).
+        #[arg(long)]
+        human_latents: PathBuf,
+        /// Latents of the robot alignment recording.
+        #[arg(long)]
+        robot_latents: PathBuf,
+        /// Pairs file (`tactalign pairs`).
+        #[arg(long)]
+        pairs: PathBuf,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// Reflow (optional): train a second flow, from a trained flow's weights, on
+    /// the coupling (h, g(h)) that the trained flow makes of glove latents. Its
+    /// paths are straighter, so fewer Euler steps (`align --steps`) lose less.
+    Reflow {
+        /// The trained flow: a run directory, a checkpoint directory or a
+        /// `pretrained_model` directory.
+        #[arg(long)]
+        flow: PathBuf,
+        /// Glove latents to couple (those of the human alignment recording).
+        #[arg(long)]
+        human_latents: PathBuf,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// Carry glove latents into the robot latent space with a trained flow.
+    Align {
+        /// Flow: a run directory, a checkpoint directory or a `pretrained_model` directory.
+        #[arg(long)]
+        flow: PathBuf,
+        /// Glove latents (`tactalign encode`).
+        #[arg(long)]
+        latents: PathBuf,
+        /// Output latents file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Euler steps (default: the flow's own, 100 at the default preset); fewer
+        /// is faster, see `report/alignment.md` for what it costs.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+        steps: Option<u64>,
+        /// `cpu` or `cuda`.
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
+    /// Measure the alignment: exact EMD between glove, aligned glove and robot
+    /// latents (with the robot-robot floor), and the pairs' coverage. Writes
+    /// `REPORT/alignment.{json,md}`.
+    EvalAlignment {
+        /// Flow: a run directory, a checkpoint directory or a `pretrained_model` directory.
+        #[arg(long)]
+        flow: PathBuf,
+        /// Glove latents (for example of the human alignment recording).
+        #[arg(long)]
+        human_latents: PathBuf,
+        /// Robot latents.
+        #[arg(long)]
+        robot_latents: PathBuf,
+        /// The pairs file the flow was trained on.
+        #[arg(long)]
+        pairs: PathBuf,
+        /// Report directory.
+        #[arg(long)]
+        report: PathBuf,
+        /// Points per side in each EMD subsample.
+        #[arg(long, default_value_t = 1000, value_parser = count(10_000))]
+        samples: usize,
+        /// Seeded subsamples averaged (and seeded force-probe runs).
+        #[arg(long, default_value_t = 5, value_parser = count(1_000))]
+        seeds: usize,
+        /// The 2-D embedding of the plots and of the 2-D EMD: `umap` (as the
+        /// paper) or `pca`.
+        #[arg(long, default_value_t = Method::Umap)]
+        embedding: Method,
+        /// The force probe across embodiments (all four or none).
+        #[command(flatten)]
+        force: ForceArgs,
+        /// Force-probe schedule: `tiny`, `default` or `paper` (the paper's 100k steps
+        /// at lr 1e-4).
+        #[arg(long, default_value = "default")]
+        probe_preset: Preset,
+        /// A flow trained on the oracle coupling (`pairs --oracle`): its figures
+        /// are reported beside ours as the ceiling.
+        #[arg(long)]
+        oracle_flow: Option<PathBuf>,
+        /// `cpu` or `cuda`.
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
+    /// The paper's sensitivity tables: for each `--lambda` (at delta 2.0) and each
+    /// `--delta` (at lambda 1.0), pseudo-pairs, a flow trained on them and its
+    /// latent-space EMD reduction. Pairs files and flow runs go under `--out`
+    /// (finished ones are reused, training resumes); the tables go to
+    /// `REPORT/sensitivity.{json,md}`.
+    Sensitivity(sensitivity::SensitivityArgs),
+    /// Train an ACT policy for one task and variant on the benchmark's co-training
+    /// demonstrations (SPEC 1.6): `robot_only`, `no_tactile` (proprioception only),
+    /// `no_alignment` (raw glove latents) or `full` (glove latents through the flow).
+    /// Encoders and flow stay frozen: tactile variants read latents files.
+    TrainPolicy {
+        /// A benchmark directory (with `manifest.json`): its `cotrain` recordings of the task.
+        #[arg(long)]
+        data: PathBuf,
+        /// `pivoting`, `insertion`, `lid_closing` or `light_bulb`.
+        #[arg(long, value_parser = parse_task)]
+        task: Task,
+        /// `robot_only`, `no_tactile`, `no_alignment` or `full`.
+        #[arg(long)]
+        variant: Variant,
+        /// Latents of the robot co-training recording (`tactalign encode`); tactile variants.
+        #[arg(long)]
+        robot_latents: Option<PathBuf>,
+        /// The robot encoder rollouts encode the skin with, for a tactile policy of a
+        /// task without robot demonstrations (`light_bulb`); otherwise the robot
+        /// latents name theirs.
+        #[arg(long)]
+        robot_encoder: Option<PathBuf>,
+        /// Latents of the human co-training recording: raw (`tactalign encode`) for
+        /// `no_alignment`, aligned (`tactalign align`) for `full`.
+        #[arg(long)]
+        human_latents: Option<PathBuf>,
+        /// Fingertips whose touch and position the policy reads, comma-separated
+        /// [default: all four, SPEC 1.6]. The paper's appendix uses `index` for
+        /// pivoting and `thumb,index,middle` for insertion.
+        #[arg(long, value_delimiter = ',', value_parser = parse_finger)]
+        fingers: Vec<Finger>,
+        /// Frames of proprioception the policy reads, one control period apart
+        /// (1: the current frame only, as ACT).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
+        history: u16,
+        /// Predict each chunk relative to where the hand is when it is predicted
+        /// (positions minus the current ones, the wrist rotation from the current
+        /// one; statistics per chunk step) instead of as absolute targets (ACT's).
+        #[arg(long)]
+        relative_actions: bool,
+        /// Retime the human demonstrations to the robot's pace (the ratio of their
+        /// mean durations of the task), so that a human chunk covers as much of the
+        /// task as a robot one; needs both embodiments' demonstrations.
+        #[arg(long)]
+        retime_human: bool,
+        /// Also read what only the simulator knows: the object pose and the true
+        /// contact force of each fingertip (a diagnosis, not a deployable policy;
+        /// the recordings need object poses on every frame, `synth
+        /// --object-pose-everywhere`).
+        #[arg(long)]
+        privileged: bool,
+        /// Read no tactile latents, only proprioception (a robot-only policy
+        /// without touch, to measure what touch adds).
+        #[arg(long)]
+        proprio_only: bool,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// Roll policies out in the benchmark: every object of the task, `--rollouts`
+    /// seeded rollouts each, with the robot's skin model. Merges the results into
+    /// `REPORT/policy.{json,md}` and plots a success and a failure per policy.
+    EvalPolicy {
+        /// Policy run directories (repeat the flag).
+        #[arg(long, required = true)]
+        policy: Vec<PathBuf>,
+        /// Report directory.
+        #[arg(long)]
+        report: PathBuf,
+        /// Rollouts per object.
+        #[arg(long, default_value_t = 10, value_parser = count(100_000))]
+        rollouts: usize,
+        /// Seed of the rollouts' initial conditions (the same for every policy).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Robot encoder [default: the one the policy's robot latents came from].
+        #[arg(long)]
+        robot_encoder: Option<PathBuf>,
+        /// Also roll out the scripted robot demonstrator on the same seeds, as the
+        /// reference column.
+        #[arg(long)]
+        expert: bool,
+        /// Object categories to roll out, comma-separated: `seen_by_both`,
+        /// `human_only`, `unseen_by_both`.
+        #[arg(long, value_delimiter = ',', value_parser = parse_category,
+              default_value = "seen_by_both,human_only,unseen_by_both")]
+        categories: Vec<ObjectCategory>,
+        /// Instead of rolling out, replay the robot co-training recording of the
+        /// policy's task in this benchmark directory (held-out demonstrations, for
+        /// example `synth --seed 1`) and write the action error per chunk step to
+        /// `REPORT/open_loop.{json,md}`.
+        #[arg(long)]
+        open_loop: Option<PathBuf>,
+        /// Temporal ensembling with this weight decay (ACT's 0.01): the policy runs
+        /// at every control step and averages the overlapping chunks' predictions
+        /// [default: off, the task's actions per chunk executed open loop].
+        #[arg(long)]
+        temporal_ensemble: Option<f32>,
+        /// `cpu` or `cuda`.
+        #[arg(long, default_value = "cpu")]
+        device: Backend,
+    },
+}
+
+pub(crate) fn parse_category(s: &str) -> Result<ObjectCategory, String> {
+    ObjectCategory::ALL.into_iter().find(|c| c.name() == s).ok_or_else(|| {
+        let names: Vec<_> = ObjectCategory::ALL.iter().map(|c| c.name()).collect();
+        format!("unknown object category {s:?}, expected one of {}", names.join(", "))
+    })
+}
+
+pub(crate) fn parse_finger(s: &str) -> Result<Finger, String> {
+    Finger::ALL.into_iter().find(|f| f.name() == s).ok_or_else(|| {
+        let names: Vec<_> = Finger::ALL.iter().map(|f| f.name()).collect();
+        format!("unknown finger {s:?}, expected one of {}", names.join(", "))
+    })
+}
+
+pub(crate) fn parse_task(s: &str) -> Result<Task, String> {
+    Task::from_name(s).ok_or_else(|| {
+        let names: Vec<_> = Task::ALL.iter().map(|t| t.name()).collect();
+        format!("unknown task {s:?}, expected one of {}", names.join(", "))
+    })
+}
+
+/// What every training command takes.
+#[derive(Debug, clap::Args)]
+pub(crate) struct RunArgs {
+    /// Run directory for checkpoints and metrics.
+    #[arg(long)]
+    pub(crate) out: PathBuf,
+    /// Model and training size: `tiny`, `default` or `paper`.
+    #[arg(long, default_value = "default")]
+    pub(crate) preset: Preset,
+    /// Override the preset's number of optimizer steps.
+    #[arg(long, value_parser = count(tactalign_models::limits::MAX_STEPS as u64))]
+    pub(crate) steps: Option<usize>,
+    /// Seed of initialisation and of every step's randomness.
+    #[arg(long, default_value_t = 0)]
+    pub(crate) seed: u64,
+    /// Continue the run in `--out` from its last checkpoint (the encoder takes its
+    /// config and recordings from there; other flags are ignored).
+    #[arg(long)]
+    pub(crate) resume: bool,
+    /// `cpu` (burn's Flex backend) or `cuda` (needs a build with `--features tactalign-models/cuda`).
+    #[arg(long, default_value = "cpu")]
+    pub(crate) device: Backend,
+}
+
+impl RunArgs {
+    /// Applies `--seed` and `--steps` to a preset's training config.
+    pub(crate) fn apply(&self, train: &mut TrainConfig) {
+        train.seed = self.seed;
+        if let Some(steps) = self.steps {
+            train.steps = steps;
+            train.warmup_steps = train.warmup_steps.min(steps / 10);
+        }
+    }
+}

@@ -1,0 +1,94 @@
+//! The data commands: `info`, `synth`, `sample`.
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::Context;
+use tactalign_data::lerobot::{WriteOptions, read_dataset, write_dataset};
+use tactalign_data::preprocess::SignalConfig;
+use tactalign_data::recording::Embodiment;
+use tactalign_data::sample::sample_dataset;
+use tactalign_data::summary::summarize;
+use tactalign_sim::synth::{MANIFEST, Preset, SynthConfig, synth};
+
+/// `tactalign info`: what a dataset holds, as text or JSON.
+pub(crate) fn print_summary(w: &mut impl Write, dir: &Path, json: bool) -> anyhow::Result<()> {
+    let dataset = read_dataset(dir).with_context(|| format!("cannot read dataset {}", dir.display()))?;
+    let summary = summarize(&dataset, &SignalConfig::default());
+    if json {
+        writeln!(w, "{}", serde_json::to_string_pretty(&summary)?)?;
+    } else {
+        writeln!(w, "{}\n{summary}", dir.display())?;
+    }
+    Ok(())
+}
+
+/// `tactalign synth`: the benchmark, its manifest and `report/benchmark.{json,md}`.
+pub(crate) fn synth_command(
+    w: &mut impl Write,
+    cfg: &SynthConfig,
+    preset: Preset,
+    seed: u64,
+    out: &Path,
+    overwrite: bool,
+) -> anyhow::Result<()> {
+    let bar = tactalign_models::progress::bar(
+        1,
+        "{spinner} {msg:<40} [{bar:30}] {pos}/{len} {elapsed}",
+        "{msg}: {pos}/{len} ({elapsed} in)",
+    );
+    let name = preset.name();
+    let started = std::time::Instant::now();
+    let manifest = synth(cfg, name, seed, out, overwrite, &mut |what, done, total| {
+        bar.set_message(what.to_string());
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })
+    .with_context(|| format!("cannot generate the benchmark in {}", out.display()))?;
+    bar.finish_and_clear();
+    let report = tactalign_report::benchmark::benchmark_report(out, &manifest)
+        .with_context(|| format!("cannot write the benchmark report in {}", out.display()))?;
+    let secs = started.elapsed().as_secs_f64();
+    writeln!(w, "wrote {} datasets to {} in {secs:.1} s", manifest.datasets.len(), out.display())?;
+    for d in &manifest.datasets {
+        writeln!(w, "  {:<28} {:>5} episodes {:>9} frames", d.path, d.episodes, d.frames)?;
+    }
+    writeln!(w, "demonstrator success (failed demonstrations are dropped)")?;
+    for s in &manifest.demonstrator_success {
+        let share = 100.0 * s.successes as f64 / s.attempts.max(1) as f64;
+        let embodiment = s.embodiment.to_string();
+        writeln!(
+            w,
+            "  {:<12} {:<12} {embodiment:<6} {:>4}/{:<4} {share:5.1} %",
+            s.task, s.object, s.successes, s.attempts
+        )?;
+    }
+    let [x, y, z] = report.naive_error_ratio;
+    writeln!(
+        w,
+        "naive force transfer (robot regressor on glove data): error x{x:.1} / x{y:.1} / x{z:.1} (Fx / Fy / Fz)"
+    )?;
+    writeln!(w, "manifest: {}", out.join(MANIFEST).display())?;
+    writeln!(w, "report:   {}", out.join("report/benchmark.md").display())?;
+    Ok(())
+}
+
+/// `tactalign sample`: a random but valid dataset of `episodes` x `frames`, then
+/// its summary.
+pub(crate) fn sample_command(
+    w: &mut impl Write,
+    embodiment: Embodiment,
+    (episodes, frames, seed): (usize, usize, u64),
+    out: &Path,
+    overwrite: bool,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        episodes * frames <= 10_000_000,
+        "--episodes {episodes} x --frames {frames} is more than the 10,000,000 frames a sample dataset may have"
+    );
+    let _lock = tactalign_data::lock::OutputLock::acquire(out)?;
+    let dataset = sample_dataset(embodiment, episodes, frames, seed)?;
+    write_dataset(&dataset, out, &WriteOptions { overwrite, ..WriteOptions::default() })
+        .with_context(|| format!("cannot write dataset {}", out.display()))?;
+    print_summary(w, out, false)
+}

@@ -1,0 +1,276 @@
+//! The policy commands: `train-policy`, `eval-policy` (closed loop, the scripted
+//! demonstrator, open loop).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use tactalign_data::lerobot::read_dataset;
+use tactalign_data::recording::{Dataset, Embodiment, Finger, ObjectCategory};
+use tactalign_data::task::Task;
+use tactalign_models::encoder::Encoder;
+use tactalign_models::eval::policy::{ObjectResult, RolloutPlan, evaluate_expert, evaluate_policy, open_loop};
+use tactalign_models::latents::Latents;
+use tactalign_models::policy::data::Source;
+use tactalign_models::policy::{Policy, PolicyConfig, PolicyInputs, PolicySpec, Variant, train_policy};
+use tactalign_models::{Backend, device};
+use tactalign_sim::synth::{MANIFEST, Role};
+
+use crate::args::RunArgs;
+use crate::commands::{read_latents, read_manifest};
+
+/// The `cotrain` recording of `task` by `embodiment` a benchmark directory's
+/// manifest lists, if any.
+pub(crate) fn find_cotrain(dir: &Path, task: Task, embodiment: Embodiment) -> anyhow::Result<Option<PathBuf>> {
+    Ok(read_manifest(dir)?
+        .datasets
+        .iter()
+        .find(|d| d.role == Role::Cotrain && d.embodiment == embodiment && d.task.as_deref() == Some(task.name()))
+        .map(|d| dir.join(&d.path)))
+}
+
+/// The `cotrain` recording of `task` by `embodiment` in a benchmark directory.
+pub(crate) fn cotrain_recording(dir: &Path, task: Task, embodiment: Embodiment) -> anyhow::Result<PathBuf> {
+    find_cotrain(dir, task, embodiment)?.with_context(|| no_cotrain(dir, task, embodiment))
+}
+
+pub(crate) fn no_cotrain(dir: &Path, task: Task, embodiment: Embodiment) -> String {
+    format!("{} lists no {task} co-training recording of the {embodiment}", dir.join(MANIFEST).display())
+}
+
+/// `tactalign train-policy`: one variant's policy for one task.
+pub(crate) fn train_policy_command(
+    w: &mut impl Write,
+    data: &Path,
+    (task, variant, fingers, mut cfg): (Task, Variant, &[Finger], PolicyConfig),
+    [robot_latents, human_latents, robot_encoder]: [Option<PathBuf>; 3],
+    run: &RunArgs,
+) -> anyhow::Result<()> {
+    let out = &run.out;
+    let (cfg, fingers) = if run.resume {
+        let (_, dir) = tactalign_models::checkpoint::last_checkpoint(out)?
+            .with_context(|| format!("nothing to resume in {}: no checkpoints/last", out.display()))?;
+        let path = dir.join("pretrained_model/config.json");
+        let spec: PolicySpec = tactalign_models::fs::read_json(&path)?;
+        (spec.policy, spec.fingers)
+    } else {
+        run.apply(&mut cfg.train);
+        (cfg, fingers.to_vec())
+    };
+    let tactile = variant.uses_tactile() && cfg.tactile;
+    let flag = |given: &Option<PathBuf>, name: &str, what: &str| -> anyhow::Result<Option<(PathBuf, Latents)>> {
+        match given {
+            Some(path) if tactile => Ok(Some((path.clone(), read_latents(path)?))),
+            Some(_) => {
+                eprintln!("note: ignoring --{name}: this {variant} policy reads no tactile latents");
+                Ok(None)
+            }
+            None if tactile => anyhow::bail!("the {variant} variant needs --{name} ({what})"),
+            None => Ok(None),
+        }
+    };
+    // A task may have human demonstrations only (the light bulb): then no robot
+    // recording, and tactile policies name the robot encoder themselves.
+    let robot = match find_cotrain(data, task, Embodiment::Robot)? {
+        None if variant.uses_human() => {
+            if robot_latents.is_some() {
+                eprintln!("note: ignoring --robot-latents: {} has no robot {task} demonstrations", data.display());
+            }
+            if tactile && robot_encoder.is_none() {
+                anyhow::bail!(
+                    "{} has no robot {task} demonstrations: the {variant} variant needs --robot-encoder \
+                     (the encoder rollouts encode the skin with)",
+                    data.join(MANIFEST).display()
+                );
+            }
+            None
+        }
+        found => {
+            let path = found.with_context(|| no_cotrain(data, task, Embodiment::Robot))?;
+            let dataset = read_dataset(&path).with_context(|| format!("cannot read dataset {}", path.display()))?;
+            let what = "`tactalign encode` of the robot co-training recording";
+            Some((path, dataset, flag(&robot_latents, "robot-latents", what)?))
+        }
+    };
+    let human = if variant.uses_human() {
+        let path = cotrain_recording(data, task, Embodiment::Human)?;
+        let dataset = read_dataset(&path).with_context(|| format!("cannot read dataset {}", path.display()))?;
+        let what = if variant == Variant::Full {
+            "the human co-training latents through the flow, `tactalign align`"
+        } else {
+            "raw latents of the human co-training recording, `tactalign encode`"
+        };
+        Some((path, dataset, flag(&human_latents, "human-latents", what)?))
+    } else {
+        if human_latents.is_some() {
+            eprintln!("note: ignoring --human-latents: the robot_only variant uses no human data");
+        }
+        None
+    };
+    let inputs = PolicyInputs {
+        robot: robot.as_ref().map(|(p, d, l)| source(p, d, l)),
+        human: human.as_ref().map(|(p, d, l)| source(p, d, l)),
+        robot_encoder: robot_encoder.as_deref(),
+    };
+    let started = std::time::Instant::now();
+    let policy = train_policy(&inputs, task, variant, &fingers, &cfg, out, run.resume, &device(run.device)?)
+        .with_context(|| format!("cannot train the policy in {}", out.display()))?;
+    let samples: Vec<String> = policy.spec.samples.iter().map(|(e, n)| format!("{n} {e}")).collect();
+    writeln!(
+        w,
+        "trained the {task} {variant} policy on {} samples ({} steps) in {:.1} s",
+        samples.join(" + "),
+        cfg.train.steps,
+        started.elapsed().as_secs_f64()
+    )?;
+    writeln!(w, "checkpoint: {}", out.join("checkpoints/last/pretrained_model").display())?;
+    Ok(())
+}
+
+pub(crate) fn source<'a>(path: &'a Path, dataset: &'a Dataset, latents: &'a Option<(PathBuf, Latents)>) -> Source<'a> {
+    Source { dataset, path, latents: latents.as_ref().map(|(p, l)| (l, p.as_path())) }
+}
+
+/// How `eval-policy` rolls out (or, with `open_loop`, replays instead).
+#[derive(Debug, Clone)]
+pub(crate) struct Rollouts {
+    pub(crate) count: usize,
+    pub(crate) seed: u64,
+    pub(crate) expert: bool,
+    pub(crate) categories: Vec<ObjectCategory>,
+    pub(crate) open_loop: Option<PathBuf>,
+    pub(crate) temporal_ensemble: Option<f32>,
+}
+
+pub(crate) fn progress_bar(message: String) -> indicatif::ProgressBar {
+    let bar = tactalign_models::progress::bar(
+        1,
+        "{msg:<28} [{bar:30}] {pos}/{len} rollouts {elapsed}",
+        "{msg}: {pos}/{len} rollouts ({elapsed} in, eta {eta})",
+    );
+    bar.set_message(message);
+    bar
+}
+
+pub(crate) fn print_results(w: &mut impl Write, name: &str, objects: &[ObjectResult]) -> std::io::Result<()> {
+    let successes: usize = objects.iter().map(|o| o.successes).sum();
+    let total: usize = objects.iter().map(|o| o.rollouts).sum();
+    writeln!(w, "{name:<22} {successes:>4}/{total:<4} successes")?;
+    for o in objects {
+        writeln!(w, "  {:<12} {:<15} {}/{}", o.object, o.category.name(), o.successes, o.rollouts)?;
+    }
+    Ok(())
+}
+
+pub(crate) fn load_policy_and_encoder(
+    path: &Path,
+    robot_encoder: Option<&Path>,
+    dev: &tactalign_models::Device,
+) -> anyhow::Result<(Policy, Option<Encoder>)> {
+    let policy = Policy::load(path, dev).with_context(|| format!("cannot load the policy {}", path.display()))?;
+    let encoder = match (
+        policy.network().uses_tactile(),
+        robot_encoder.map(Path::to_path_buf).or(policy.spec.robot_encoder.clone()),
+    ) {
+        (false, _) => None,
+        (true, Some(e)) => {
+            Some(Encoder::load(&e, dev).with_context(|| format!("cannot load the robot encoder {}", e.display()))?)
+        }
+        (true, None) => anyhow::bail!("{} does not name its robot encoder; pass --robot-encoder", path.display()),
+    };
+    Ok((policy, encoder))
+}
+
+/// `tactalign eval-policy`: closed-loop rollouts (or the scripted demonstrator, or
+/// the open-loop action error) into `report/policy.{json,md}`.
+pub(crate) fn eval_policy_command(
+    w: &mut impl Write,
+    policies: &[PathBuf],
+    report: &Path,
+    rollouts: &Rollouts,
+    robot_encoder: Option<&Path>,
+    backend: Backend,
+) -> anyhow::Result<()> {
+    let dev = device(backend)?;
+    if let Some(data) = &rollouts.open_loop {
+        return open_loop_command(w, policies, data, report, robot_encoder, &dev);
+    }
+    let plan = RolloutPlan {
+        rollouts: rollouts.count,
+        seed: rollouts.seed,
+        categories: &rollouts.categories,
+        temporal_ensemble: rollouts.temporal_ensemble,
+    };
+    anyhow::ensure!(plan.rollouts > 0, "--rollouts must be at least 1");
+    anyhow::ensure!(!plan.categories.is_empty(), "--categories names no object category");
+    let mut evals = Vec::new();
+    for path in policies {
+        let (policy, encoder) = load_policy_and_encoder(path, robot_encoder, &dev)?;
+        let bar = progress_bar(format!("{} {}", policy.spec.task, policy.spec.variant));
+        let eval = evaluate_policy(&policy, encoder.as_ref(), plan, &mut |done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        })
+        .with_context(|| format!("cannot roll out {}", path.display()))?;
+        bar.finish_and_clear();
+        print_results(w, &format!("{} {}", eval.task, eval.variant), &eval.objects)?;
+        evals.push(eval);
+    }
+    let mut reference = Vec::new();
+    if rollouts.expert {
+        let mut tasks: Vec<Task> = evals.iter().map(|e| e.task).collect();
+        tasks.dedup();
+        for task in tasks {
+            let bar = progress_bar(format!("{task} scripted demonstrator"));
+            let results = evaluate_expert(task, plan, &mut |done, total| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            })?;
+            bar.finish_and_clear();
+            print_results(w, &format!("{task} scripted (ref.)"), &results)?;
+            reference.push((task, results));
+        }
+    }
+    let md = tactalign_report::policy::policy_report(report, &evals, &reference)?;
+    writeln!(w, "report: {}", md.display())?;
+    Ok(())
+}
+
+/// `eval-policy --open-loop`: recorded robot demonstrations replayed through the
+/// policy's runner, into `report/open_loop.{json,md}`.
+pub(crate) fn open_loop_command(
+    w: &mut impl Write,
+    policies: &[PathBuf],
+    data: &Path,
+    report: &Path,
+    robot_encoder: Option<&Path>,
+    dev: &tactalign_models::Device,
+) -> anyhow::Result<()> {
+    let mut results = Vec::new();
+    for path in policies {
+        let (policy, encoder) = load_policy_and_encoder(path, robot_encoder, dev)?;
+        let task = policy.spec.task;
+        let recording = cotrain_recording(data, task, Embodiment::Robot)?;
+        let dataset =
+            read_dataset(&recording).with_context(|| format!("cannot read dataset {}", recording.display()))?;
+        let r = open_loop(&policy, encoder.as_ref(), &dataset, &recording)
+            .with_context(|| format!("cannot replay {} through {}", recording.display(), path.display()))?;
+        let last = r.executed.saturating_sub(1);
+        let at = |e: &tactalign_models::eval::policy::StepErrors| e.position_mm.get(last).copied().unwrap_or(f64::NAN);
+        writeln!(
+            w,
+            "{task} {:<13} step {}: {:.2} mm (holding still {:.2} mm); in contact {:.2} mm ({:.2} mm)",
+            policy.spec.variant,
+            r.executed,
+            at(&r.policy),
+            at(&r.hold),
+            at(&r.policy_contact),
+            at(&r.hold_contact)
+        )?;
+        let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+        results.push((name, r));
+    }
+    let md = tactalign_report::policy::open_loop_report(report, &results)?;
+    writeln!(w, "report: {}", md.display())?;
+    Ok(())
+}
