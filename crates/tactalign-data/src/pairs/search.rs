@@ -1,23 +1,5 @@
-//! Pseudo-pairs from hand–object motion (paper Sec. "Pseudo-Pair Extraction", App.
-//! "Pseudo-pairs"; SPEC 1.4).
-//!
-//! Per task, fingertip positions, object positions and object rotation vectors are
-//! normalised with the robot data's statistics ([`PoseNorm`]). A transition of
-//! fingertip `k` at frame `i` is `O_i = (p_i, o_i, p_{i+1}, o_{i+1})`; two
-//! transitions are compared by
-//!
-//! ```text
-//! S = |p^h - p^r| + |o^h - o^r| + lambda |dp^h - dp^r| + lambda |do^h - do^r|
-//! ```
-//!
-//! with `dp = (p_{i+1} - p_i) / |p_{i+1} - p_i|` and `do` likewise (zero when the
-//! motion is zero), `|.|` Euclidean. For each human transition the `N` robot
-//! transitions of smallest `S` with `S < delta` are taken from demonstrations of
-//! the same task, object, reset and goal state and the same fingertip; then only
-//! pairs whose contact states agree are kept (contact: post-processed tactile norm
-//! at frame `i` at least the sensor's threshold). Only demonstrations whose object
-//! pose is known everywhere take part. A pair joins the latents of
-//! `(episode, frame i, fingertip k)` on each side.
+//! The exact search behind [`super::pseudo_pairs`]: for each human transition,
+//! the `N` robot transitions of its group with the smallest `S` under `delta`.
 //!
 //! Search: exact, in a tree of boxes over each group's robot transitions. `S`
 //! is a sum of four Euclidean norms, so `S >= |f^h - f^r|` over all 18 features
@@ -54,227 +36,11 @@
 //! term, which prunes more than the Euclidean ball that holds `S <= b`; on the
 //! 10^6 benchmark a query block screens a fifth of its group's runs.
 
-use std::collections::BTreeMap;
-use std::num::NonZero;
-
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use pulp::{Simd, WithSimd};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
-use crate::error::{DataError, Result};
-use crate::preprocess::{PoseNorm, ProcessedEpisode, WindowIndex};
-use crate::recording::Dataset;
+use crate::pairs::{Transition, similarity};
 
-/// Pairing parameters (paper values).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PairConfig {
-    /// `lambda`, the weight of the motion terms (paper: 1).
-    pub lambda: f64,
-    /// `N`, robot transitions kept per human transition (paper: 3).
-    pub n_nearest: usize,
-    /// `delta`, the largest similarity kept (paper: 2.0).
-    pub delta: f64,
-}
-
-impl Default for PairConfig {
-    fn default() -> Self {
-        Self { lambda: 1.0, n_nearest: 3, delta: 2.0 }
-    }
-}
-
-impl PairConfig {
-    /// Refuses values that cannot work.
-    pub fn validate(&self) -> Result<()> {
-        let bad = |field: &str, reason: &str| Err(DataError::Shape { field: field.into(), reason: reason.into() });
-        if !(self.lambda.is_finite() && self.lambda >= 0.0) {
-            return bad("pairs.lambda", "must be finite and >= 0");
-        }
-        if self.n_nearest == 0 {
-            return bad("pairs.n_nearest", "must be at least 1");
-        }
-        if !(self.delta.is_finite() && self.delta > 0.0) {
-            return bad("pairs.delta", "must be finite and positive");
-        }
-        Ok(())
-    }
-}
-
-/// One transition: where it is, its 18 features and its contact state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Transition {
-    /// The latent it pairs (episode, frame `i`, fingertip).
-    pub at: WindowIndex,
-    /// `(p_i, o_i)`, normalised.
-    pub pose: [f64; 9],
-    /// `(lambda dp, lambda do)`, unit directions scaled by lambda.
-    pub motion: [f64; 9],
-    /// Contact at frame `i`.
-    pub contact: bool,
-}
-
-/// `S` between two transitions.
-pub fn similarity(a: &Transition, b: &Transition) -> f64 {
-    let norm = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(u, v)| (u - v) * (u - v)).sum::<f64>().sqrt();
-    norm(&a.pose[..3], &b.pose[..3])
-        + norm(&a.pose[3..], &b.pose[3..])
-        + norm(&a.motion[..3], &b.motion[..3])
-        + norm(&a.motion[3..], &b.motion[3..])
-}
-
-/// `d / |d|`, or zero where `d` is (near) zero: a motion's direction.
-pub fn direction<const D: usize>(d: [f64; D]) -> [f64; D] {
-    let n = d.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if n > 1e-12 { d.map(|v| v / n) } else { [0.0; D] }
-}
-
-/// The transitions of every fingertip of one processed episode, normalised with
-/// `norm`: one per fingertip and frame `i` whose object pose and fingertip
-/// position are known at `i` and `i + 1` (a pose tracker loses the object on some
-/// frames; those transitions cannot be formed and are left out).
-pub fn transitions(episode: u32, processed: &ProcessedEpisode, norm: &PoseNorm, lambda: f64) -> Vec<Transition> {
-    let (tips, object) = norm.apply(processed);
-    let known = |row: &[f32]| row.iter().all(|v| v.is_finite());
-    // Known in the recording: a skipped part normalises to zero whatever it was.
-    let object_known: Vec<bool> = processed.object_pose.rows().map(known).collect();
-    let fingers = tips.width() / 3;
-    let mut out = Vec::with_capacity(processed.len().saturating_sub(1) * fingers);
-    for i in 0..processed.len().saturating_sub(1) {
-        let (Some(t0), Some(t1), Some(o0), Some(o1)) = (tips.row(i), tips.row(i + 1), object.row(i), object.row(i + 1))
-        else {
-            continue;
-        };
-        if !(object_known[i] && object_known[i + 1]) {
-            continue;
-        }
-        let d_obj = direction([0, 1, 2, 3, 4, 5].map(|a| f64::from(o1[a] - o0[a])));
-        for k in 0..fingers {
-            let p0 = &t0[3 * k..3 * k + 3];
-            let p1 = &t1[3 * k..3 * k + 3];
-            let raw = |row: Option<&[f32]>| row.is_some_and(|r| known(&r[3 * k..3 * k + 3]));
-            if !(raw(processed.fingertip_pos.row(i)) && raw(processed.fingertip_pos.row(i + 1))) {
-                continue;
-            }
-            let dp = direction([0, 1, 2].map(|a| f64::from(p1[a] - p0[a])));
-            let mut pose = [0.0; 9];
-            let mut motion = [0.0; 9];
-            for a in 0..3 {
-                pose[a] = f64::from(p0[a]);
-                motion[a] = lambda * dp[a];
-            }
-            for a in 0..6 {
-                pose[3 + a] = f64::from(o0[a]);
-                motion[3 + a] = lambda * d_obj[a];
-            }
-            out.push(Transition {
-                at: WindowIndex { episode, frame: i as u32, finger: k as u8 },
-                pose,
-                motion,
-                contact: processed.in_contact(i, k),
-            });
-        }
-    }
-    out
-}
-
-/// Transitions grouped by what must match: task, object, reset, goal, fingertip.
-pub type Groups = BTreeMap<(String, String, u32, u32, u8), Vec<Transition>>;
-
-/// Groups the transitions of every episode of `dataset` whose task has a norm,
-/// and counts the transitions of those episodes that could not be formed (object
-/// pose or fingertip position unknown at either frame).
-pub fn group_transitions(
-    dataset: &Dataset,
-    processed: &[ProcessedEpisode],
-    norms: &BTreeMap<String, PoseNorm>,
-    lambda: f64,
-) -> (Groups, usize) {
-    let (mut groups, mut unknown) = (Groups::new(), 0);
-    for (e, (episode, p)) in dataset.episodes().iter().zip(processed).enumerate() {
-        let meta = episode.meta();
-        let Some(norm) = norms.get(&meta.task) else { continue };
-        let formed = transitions(e as u32, p, norm, lambda);
-        unknown += p.len().saturating_sub(1) * (p.fingertip_pos.width() / 3) - formed.len();
-        for t in formed {
-            let key = (meta.task.clone(), meta.object.clone(), meta.reset_id, meta.goal_id, t.at.finger);
-            groups.entry(key).or_default().push(t);
-        }
-    }
-    (groups, unknown)
-}
-
-/// One pseudo-pair.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Pair {
-    /// The human latent's origin.
-    pub human: WindowIndex,
-    /// The robot latent's origin.
-    pub robot: WindowIndex,
-    /// Their similarity `S`.
-    pub similarity: f64,
-}
-
-/// How many candidates survive each filter.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct PairCounts {
-    /// Human transitions of paired tasks left out because the object pose or the
-    /// fingertip position is unknown at either frame.
-    #[serde(default)]
-    pub human_unknown_pose: usize,
-    /// The same on the robot side.
-    #[serde(default)]
-    pub robot_unknown_pose: usize,
-    /// Human transitions that take part (object pose known, task paired).
-    pub human_transitions: usize,
-    /// Robot transitions that take part.
-    pub robot_transitions: usize,
-    /// Human transitions whose group has robot transitions.
-    pub human_with_group: usize,
-    /// Pairs among the `N` nearest with `S < delta`.
-    pub within_delta: usize,
-    /// Of those, pairs whose contact states agree: the pseudo-pairs.
-    pub contact_consistent: usize,
-}
-
-impl PairCounts {
-    /// Why no pair survived, naming the first filter that removed everything;
-    /// `None` while pairs remain.
-    pub fn why_empty(&self) -> Option<String> {
-        let side = |name: &str, unknown: usize| match unknown {
-            0 => format!("the {name} recording has no transition of a task both recordings hold"),
-            n => format!(
-                "the {name} recording has no transition with a known object pose and fingertip position at both \
-                 frames ({n} left out for an unknown pose)"
-            ),
-        };
-        Some(match self {
-            c if c.contact_consistent > 0 => return None,
-            c if c.human_transitions == 0 => side("human", c.human_unknown_pose),
-            c if c.robot_transitions == 0 => side("robot", c.robot_unknown_pose),
-            c if c.human_with_group == 0 => "no human transition has robot transitions of the same task, object, \
-                                             reset, goal and fingertip"
-                .into(),
-            c if c.within_delta == 0 => "no robot transition lies within S < delta of a human one".into(),
-            _ => "no pair within delta agrees in contact state".into(),
-        })
-    }
-}
-
-/// The pseudo-pairs and the counts behind them.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct Pairs {
-    /// The pairs, in human-transition order, nearest first.
-    pub pairs: Vec<Pair>,
-    /// Survivors of each filter.
-    pub counts: PairCounts,
-    /// Pose parts left out of `S` because the robot's values do not vary, as
-    /// `task: field` ([`PoseNorm::skipped`]).
-    #[serde(default)]
-    pub skipped_terms: Vec<String>,
-}
-
-/// The 18 features a transition is searched by, in the order of the terms of
 /// `S`: `(p, lambda dp, o, lambda do)`.
 fn features(t: &Transition) -> [f64; 18] {
     let mut f = [0.0; 18];
@@ -390,7 +156,7 @@ fn kd_order(points: &[[f64; 18]], ids: Vec<usize>, leaf: usize) -> Vec<usize> {
 /// transitions (two SIMD vectors) in k-d order, each run holding `ROWS` rows of
 /// `lanes` values in `f32` (their squared norms over `NORMED`, then their
 /// centred features), and the tree of boxes over the runs.
-struct GroupIndex<'a> {
+pub(super) struct GroupIndex<'a> {
     robot: &'a [Transition],
     /// The robot features' mean, subtracted from both sides.
     centre: [f64; 18],
@@ -425,7 +191,7 @@ impl WithSimd for Widths {
 impl<'a> GroupIndex<'a> {
     /// The index of `robot`, laid out for the instruction set `pulp`
     /// dispatches to.
-    fn new(robot: &'a [Transition]) -> Self {
+    pub(super) fn new(robot: &'a [Transition]) -> Self {
         Self::with_lanes(robot, pulp::Arch::new().dispatch(Widths).0)
     }
 
@@ -483,7 +249,7 @@ impl<'a> GroupIndex<'a> {
 
     /// For each of `queries`, the `n` robot transitions nearest under `S` with
     /// `S < delta`, nearest first (ties by index); on every core.
-    fn nearest(&self, queries: &[Transition], n: usize, delta: f64) -> Vec<Vec<(f64, usize)>> {
+    pub(super) fn nearest(&self, queries: &[Transition], n: usize, delta: f64) -> Vec<Vec<(f64, usize)>> {
         let block = pulp::Arch::new().dispatch(Widths).1;
         let order = kd_order(&queries.iter().map(features).collect::<Vec<_>>(), (0..queries.len()).collect(), block);
         let ordered: Vec<Transition> = order.iter().map(|&i| queries[i]).collect();
@@ -940,108 +706,14 @@ impl WithSimd for Scan<'_, '_> {
     }
 }
 
-/// Pseudo-pairs between the human and robot transition groups.
-pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<Pairs> {
-    cfg.validate()?;
-    let mut out = Pairs::default();
-    out.counts.human_transitions = human.values().map(Vec::len).sum();
-    out.counts.robot_transitions = robot.values().map(Vec::len).sum();
-    let paired: Vec<(&Vec<Transition>, &Vec<Transition>)> =
-        human.iter().filter_map(|(key, queries)| Some((queries, robot.get(key).filter(|t| !t.is_empty())?))).collect();
-    // Every group at once, on every core, so that no core waits at the end of
-    // a group.
-    let found: Vec<Vec<Vec<(f64, usize)>>> = paired
-        .par_iter()
-        .map(|(queries, targets)| GroupIndex::new(targets).nearest(queries, cfg.n_nearest, cfg.delta))
-        .collect();
-    for ((queries, targets), found) in paired.into_iter().zip(found) {
-        out.counts.human_with_group += queries.len();
-        for (q, best) in queries.iter().zip(found) {
-            for (s, j) in best {
-                out.counts.within_delta += 1;
-                if targets[j].contact == q.contact {
-                    out.pairs.push(Pair { human: q.at, robot: targets[j].at, similarity: s });
-                }
-            }
-        }
-    }
-    out.counts.contact_consistent = out.pairs.len();
-    Ok(out)
-}
-
-/// One fingertip at one frame with its ground-truth contact force, newtons (the
-/// oracle coupling's input).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ForceSample {
-    /// Where it is.
-    pub at: WindowIndex,
-    /// `(Fx, Fy, Fz)` in the fingertip's sensor frame.
-    pub force: [f64; 3],
-}
-
-/// Below this force magnitude (newtons) a sample counts as force-free.
-const NO_FORCE_N: f64 = 1e-6;
-
-/// The oracle coupling, the ceiling pseudo-pairs are measured against (SPEC 3,
-/// `oracle`): each human sample with the `n` robot samples of the same fingertip
-/// whose ground-truth force vectors are nearest (Euclidean, a k-d tree per
-/// fingertip). Force-free samples all tie, so a force-free human sample gets `n`
-/// force-free robot samples of that fingertip drawn at random (seeded). A pair's
-/// `similarity` is the force distance; every pair counts as within `delta` and
-/// contact-consistent.
-pub fn force_pairs(human: &[ForceSample], robot: &[ForceSample], n: usize, seed: u64) -> Result<Pairs> {
-    use rand::{RngExt, SeedableRng};
-    if n == 0 {
-        return Err(DataError::Shape { field: "pairs.n_nearest".into(), reason: "must be at least 1".into() });
-    }
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut by_finger: BTreeMap<u8, Vec<&ForceSample>> = BTreeMap::new();
-    for r in robot {
-        by_finger.entry(r.at.finger).or_default().push(r);
-    }
-    let norm = |f: &[f64; 3]| f.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let mut out = Pairs::default();
-    out.counts.human_transitions = human.len();
-    out.counts.robot_transitions = robot.len();
-    let mut trees = BTreeMap::new();
-    for (&finger, samples) in &by_finger {
-        let points: Vec<[f64; 3]> = samples.iter().map(|s| s.force).collect();
-        let tree = ImmutableKdTree::<f64, 3>::new_from_slice(&points).map_err(|e| DataError::Shape {
-            field: "pairs".into(),
-            reason: format!("cannot build the k-d tree: {e:?}"),
-        })?;
-        let free: Vec<&ForceSample> = samples.iter().copied().filter(|s| norm(&s.force) < NO_FORCE_N).collect();
-        trees.insert(finger, (tree, free));
-    }
-    for h in human {
-        let (Some((tree, free)), Some(samples)) = (trees.get(&h.at.finger), by_finger.get(&h.at.finger)) else {
-            continue;
-        };
-        out.counts.human_with_group += 1;
-        if norm(&h.force) < NO_FORCE_N && !free.is_empty() {
-            for _ in 0..n {
-                let r = free[rng.random_range(0..free.len())];
-                out.pairs.push(Pair { human: h.at, robot: r.at, similarity: norm(&r.force) });
-            }
-            continue;
-        }
-        let Some(k) = NonZero::new(n.min(samples.len())) else { continue };
-        for found in tree.query(&h.force).nearest_n::<SquaredEuclidean<f64>>(k).execute() {
-            let r = samples[found.item as usize];
-            out.pairs.push(Pair { human: h.at, robot: r.at, similarity: found.distance.sqrt() });
-        }
-    }
-    out.counts.within_delta = out.pairs.len();
-    out.counts.contact_consistent = out.pairs.len();
-    Ok(out)
-}
-
 #[cfg(test)]
 mod tests {
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
+    use crate::pairs::{Groups, Pair, PairConfig, pseudo_pairs};
+    use crate::preprocess::WindowIndex;
 
     fn random(rng: &mut ChaCha8Rng, i: usize, spread: f64) -> Transition {
         let mut pose = [0.0; 9];
@@ -1155,78 +827,5 @@ mod tests {
             let cluster = |i: &usize| points[*i][0] > 50.0;
             assert!(leaf.iter().all(|i| cluster(i) == cluster(&leaf[0])), "{leaf:?}");
         }
-    }
-
-    #[test]
-    fn oracle_pairs_match_force_on_the_same_fingertip() {
-        let at = |frame: u32, finger: u8| WindowIndex { episode: 0, frame, finger };
-        let sample = |frame, finger, force| ForceSample { at: at(frame, finger), force };
-        let robot = [
-            sample(0, 0, [0.0, 0.0, 0.0]),
-            sample(1, 0, [0.0, 0.0, -1.0]),
-            sample(2, 0, [0.0, 0.0, -2.0]),
-            sample(3, 1, [0.0, 0.0, -1.1]),
-            sample(4, 0, [0.0, 0.0, 0.0]),
-        ];
-        let human = [sample(0, 0, [0.1, 0.0, -1.2]), sample(1, 0, [0.0; 3]), sample(2, 2, [0.0, 0.0, -1.0])];
-        let pairs = force_pairs(&human, &robot, 1, 0).unwrap();
-        // Nearest force on fingertip 0 (not the closer one on fingertip 1); a
-        // force-free sample gets a force-free one; fingertip 2 has no robot samples.
-        let got: Vec<(u32, u32)> = pairs.pairs.iter().map(|p| (p.human.frame, p.robot.frame)).collect();
-        assert_eq!(got[0], (0, 1));
-        assert!(got[1] == (1, 0) || got[1] == (1, 4), "{got:?}");
-        assert_eq!(got.len(), 2);
-        assert_eq!(pairs.counts.human_with_group, 2);
-        assert!((pairs.pairs[0].similarity - (0.01f64 + 0.04).sqrt()).abs() < 1e-12);
-    }
-
-    #[test]
-    fn an_empty_result_names_the_filter_that_removed_everything() {
-        let full = PairCounts {
-            human_unknown_pose: 0,
-            robot_unknown_pose: 0,
-            human_transitions: 10,
-            robot_transitions: 10,
-            human_with_group: 10,
-            within_delta: 5,
-            contact_consistent: 4,
-        };
-        assert_eq!(full.why_empty(), None);
-        // Each filter in turn removes everything, and every later count is zero.
-        let none = PairCounts { within_delta: 0, contact_consistent: 0, ..full };
-        let cases = [
-            (
-                PairCounts { human_transitions: 0, human_unknown_pose: 7, human_with_group: 0, ..none },
-                "human recording has no transition with a known",
-            ),
-            (
-                PairCounts { robot_transitions: 0, human_with_group: 0, ..none },
-                "robot recording has no transition of a task",
-            ),
-            (PairCounts { human_with_group: 0, ..none }, "same task, object"),
-            (none, "within S < delta"),
-            (PairCounts { contact_consistent: 0, ..full }, "contact state"),
-        ];
-        for (counts, says) in cases {
-            let why = counts.why_empty().unwrap();
-            assert!(why.contains(says), "{why}");
-        }
-    }
-
-    #[test]
-    fn similarity_is_the_sum_of_four_norms() {
-        let a = Transition {
-            at: WindowIndex { episode: 0, frame: 0, finger: 0 },
-            pose: [0.0; 9],
-            motion: [0.0; 9],
-            contact: false,
-        };
-        let mut b = a;
-        b.pose[0] = 3.0;
-        b.pose[1] = 4.0; // |dp| = 5
-        b.pose[8] = 2.0; // |do| = 2
-        b.motion[2] = 1.0; // motion p
-        b.motion[3] = -1.0; // motion o
-        assert!((similarity(&a, &b) - 9.0).abs() < 1e-12);
     }
 }
