@@ -1,0 +1,85 @@
+"""How far apart in ground-truth force the two windows of each pseudo-pair are.
+
+The flow can at best carry a glove latent onto its robot partners, so the force its
+output encodes can only be as close to the glove window's force as its partners'
+forces are. For every pair (glove window h, robot window r) of RUN/pairs.safetensors
+this prints the mean per-axis |F(h) - F(r)| (newtons, each fingertip's sensor frame,
+the recordings' ground truth, `observation.force`), over all pairs and over the pairs
+whose glove window is in contact (|F(h)| above 0.05 N); beside it the same for the
+oracle coupling (RUN/pairs_oracle.safetensors, matched by force: the floor) and for
+robot partners drawn at random from the same fingertip's frames (chance).
+
+    python scripts/pair_forces.py RUN      # numpy, pyarrow, safetensors (.venv has them)
+"""
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from safetensors.numpy import load_file
+
+CONTACT_N = 0.05
+
+
+def forces(dataset: Path) -> tuple[dict, np.ndarray]:
+    """Row of each (episode, frame) and the (rows, fingertips, 3) forces of a dataset."""
+    files = sorted((dataset / "data").glob("*/*.parquet"))
+    if not files:
+        raise SystemExit(f"{dataset}: no data/*/*.parquet")
+    table = pa.concat_tables([pq.read_table(f, columns=["episode_index", "frame_index", "observation.force"])
+                              for f in files])
+    force = np.array(table.column("observation.force").to_pylist(), dtype=np.float64)
+    if force.ndim != 2 or force.shape[1] % 3:
+        raise SystemExit(f"{dataset}: observation.force has shape {force.shape}, expected (frames, 3 K)")
+    keys = zip(table.column("episode_index").to_pylist(), table.column("frame_index").to_pylist())
+    return {k: i for i, k in enumerate(keys)}, force.reshape(len(force), -1, 3)
+
+
+def sides(pairs: dict, prefix: str) -> tuple:
+    return tuple(pairs[f"{prefix}_{name}"].astype(np.int64) for name in ("episode", "frame", "fingertip"))
+
+
+def rows(index: dict, episode: np.ndarray, frame: np.ndarray, path: Path) -> np.ndarray:
+    try:
+        return np.array([index[(e, f)] for e, f in zip(episode.tolist(), frame.tolist())])
+    except KeyError as missing:
+        raise SystemExit(f"{path}: a pair names frame {missing}, which the recording does not have") from None
+
+
+def report(name: str, f_h: np.ndarray, f_r: np.ndarray) -> None:
+    diff = np.abs(f_h - f_r)
+    touch = np.linalg.norm(f_h, axis=1) > CONTACT_N
+    cells = [f"{diff[m].mean(axis=0)[a]:.3f}" if m.any() else "" for m in (np.ones(len(diff), bool), touch)
+             for a in range(3)]
+    print(f"| {name} | {len(diff):,} | {touch.mean():.1%} | " + " | ".join(cells) + " |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("run", type=Path, help="a pipeline run directory (runs/bench)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random partners")
+    args = parser.parse_args()
+    h_index, h_force = forces(args.run / "alignment_human")
+    r_index, r_force = forces(args.run / "alignment_robot")
+    rng = np.random.default_rng(args.seed)
+    print("| pairs | pairs | glove window in contact | all: Fx | Fy | Fz | glove in contact: Fx | Fy | Fz |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for name, file in (("pseudo-pairs", "pairs.safetensors"), ("oracle (by force)", "pairs_oracle.safetensors")):
+        path = args.run / file
+        if not path.exists():
+            print(f"| {name} | {path} not found | | | | | | | |")
+            continue
+        pairs = load_file(path)
+        he, hf, hk = sides(pairs, "human")
+        re, rf, rk = sides(pairs, "robot")
+        f_h = h_force[rows(h_index, he, hf, path), hk]
+        f_r = r_force[rows(r_index, re, rf, path), rk]
+        report(name, f_h, f_r)
+        if file == "pairs.safetensors":
+            report("random robot frames, same fingertip", f_h, r_force[rng.integers(0, len(r_force), len(rk)), rk])
+
+
+if __name__ == "__main__":
+    main()
