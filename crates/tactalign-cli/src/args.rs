@@ -485,8 +485,8 @@ pub(crate) struct RunArgs {
     /// Seed of initialisation and of every step's randomness.
     #[arg(long, default_value_t = 0)]
     pub(crate) seed: u64,
-    /// Continue the run in `--out` from its last checkpoint (the encoder takes its
-    /// config and recordings from there; other flags are ignored).
+    /// Continue the run in `--out` from its last checkpoint, which holds its config
+    /// (and, for an encoder, its recordings); other flags are ignored.
     #[arg(long)]
     pub(crate) resume: bool,
     /// `cpu` (burn's Flex backend) or `cuda` (needs a build with `--features tactalign-models/cuda`).

@@ -13,6 +13,7 @@ use std::process::ExitCode;
 use clap::Parser;
 use tactalign_data::pairs::PairConfig;
 use tactalign_data::recording::Finger;
+use tactalign_models::eval::alignment::Subsamples;
 use tactalign_models::policy::PolicyConfig;
 use tactalign_sim::synth::SynthConfig;
 
@@ -78,7 +79,8 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             let inputs = [human_latents.as_path(), &robot_latents, &pairs];
             let flows = (flow.as_path(), oracle_flow.as_deref());
             let force = force.paths().map(|f| (f, probe_preset));
-            align::eval_alignment_command(w, flows, inputs, &report, (samples, seeds, embedding), force, device)
+            let protocol = Subsamples { samples, seeds, embedding };
+            align::eval_alignment_command(w, flows, inputs, &report, protocol, force, device)
         }
         Command::Sensitivity(args) => sensitivity::sensitivity_command(w, &args),
         Command::TrainPolicy {

@@ -144,7 +144,7 @@ pub(crate) fn eval_alignment_command(
     (flow, oracle_flow): (&Path, Option<&Path>),
     [human, robot, pairs_path]: [&Path; 3],
     report: &Path,
-    (samples, seeds, embedding): (usize, usize, Method),
+    protocol: Subsamples,
     force: Option<([&Path; 4], Preset)>,
     backend: Backend,
 ) -> anyhow::Result<()> {
@@ -161,7 +161,6 @@ pub(crate) fn eval_alignment_command(
     // The maps that use no pairs, fitted on the same latents as the flow.
     let baselines = BaselineMaps::fit(&h.values, &r.values, h.dim)
         .with_context(|| format!("cannot fit the baselines on {} and {}", human.display(), robot.display()))?;
-    let protocol = Subsamples { samples, seeds, embedding };
     // Our flow and the oracle's side by side (each on every core as well).
     let (ours, oracle_result) = rayon::join(
         || -> anyhow::Result<_> {
@@ -198,7 +197,8 @@ pub(crate) fn eval_alignment_command(
                 ForceSet { encoder: &robot_model, dataset: &robot_data, path: robot_force },
                 ForceSet { encoder: &human_model, dataset: &human_data, path: human_force },
             ];
-            let cfg = EncoderEvalConfig { probe: ProbeConfig::preset(probe_preset), seeds, test_share: 0.2 };
+            let cfg =
+                EncoderEvalConfig { probe: ProbeConfig::preset(probe_preset), seeds: protocol.seeds, test_share: 0.2 };
             // The oracle's flow (if any), then the baselines, through the same probes.
             let mut also: Vec<&dyn LatentMap> = oracle.iter().map(|o| o as &dyn LatentMap).collect();
             also.extend(baselines.all().map(|b| b as &dyn LatentMap));
