@@ -30,6 +30,7 @@ use anyhow::Context;
 use clap::Parser;
 use tactalign_data::lock::OutputLock;
 use tactalign_data::recording::Embodiment;
+use tactalign_data::task::Task;
 use tactalign_sim::synth::{MANIFEST, Manifest, Preset, Role};
 
 use crate::args::Cli;
@@ -175,7 +176,7 @@ fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Resu
     reads.extend(encoders.iter().map(PathBuf::as_path).chain(flows.iter().map(|(f, _)| f.as_path())));
     list.push(stage(report.join("alignment.json"), &eval).reading(&reads));
     if args.policies {
-        list.extend(policy_stages(args, data, manifest, &flows[0].0));
+        list.extend(policy_stages(args, data, manifest, &flows[0].0)?);
     }
     Ok(list)
 }
@@ -184,12 +185,24 @@ fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Resu
 /// variants (the four of the paper's Tables 1-2; for a task with human
 /// demonstrations only, Table 3's three, rolled out with the robot encoder); then one
 /// evaluation of them all.
-fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &Path) -> Vec<Stage> {
+/// A co-training task that no policy stage can use is refused here, before the
+/// first stage runs.
+fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &Path) -> anyhow::Result<Vec<Stage>> {
     let (out, p) = (args.out.as_path(), args.preset.name());
     let lat = out.join("latents");
     let robot_encoder = out.join("encoder_robot");
     let mut tasks: Vec<&str> = Vec::new();
-    for task in manifest.datasets.iter().filter(|d| d.role == Role::Cotrain).filter_map(|d| d.task.as_deref()) {
+    let cotrain = manifest.datasets.iter().enumerate().filter(|(_, d)| d.role == Role::Cotrain);
+    for (i, task) in cotrain.filter_map(|(i, d)| Some((i, d.task.as_deref()?))) {
+        if Task::from_name(task).is_none() {
+            let known: Vec<&str> = Task::ALL.iter().map(|t| t.name()).collect();
+            anyhow::bail!(
+                "{}: datasets[{i}].task {task:?}: policies are trained and rolled out for the benchmark's tasks \
+                 only ({}); without --policies the encoders and the alignment use any task",
+                data.join(MANIFEST).display(),
+                known.join(", ")
+            );
+        }
         if !tasks.contains(&task) {
             tasks.push(task);
         }
@@ -239,7 +252,7 @@ fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &P
     let refs: Vec<&str> = evaluated.iter().map(String::as_str).collect();
     let reads: Vec<&Path> = policies.iter().map(PathBuf::as_path).collect();
     list.push(stage(out.join("report/policy.json"), &refs).reading(&reads));
-    list
+    Ok(list)
 }
 
 /// The arguments `st` runs with (`--resume` when its run has checkpoints), or
