@@ -69,6 +69,11 @@ pub struct Emd2d {
 }
 
 impl Emd2d {
+    /// The figures of `[before, after, floor]` means, with their reduction.
+    pub fn new(embedding: Method, [before, after, floor]: [f64; 3], subsample_reductions: Vec<f64>) -> Self {
+        Self { embedding, before, after, floor, reduction: 1.0 - after / before, subsample_reductions }
+    }
+
     /// The smallest and largest of [`Emd2d::subsample_reductions`], if any.
     pub fn subsample_span(&self) -> Option<(f64, f64)> {
         let r = &self.subsample_reductions;
@@ -345,14 +350,7 @@ pub fn evaluate_alignment(
             human: coverage(human, pairs.pairs.iter().map(|p| p.human).collect()),
             robot: coverage(robot, pairs.pairs.iter().map(|p| p.robot).collect()),
         },
-        emd_2d: Emd2d {
-            embedding: method,
-            before: before_2d,
-            after: after_2d,
-            floor: floor_2d,
-            reduction: 1.0 - after_2d / before_2d,
-            subsample_reductions,
-        },
+        emd_2d: Emd2d::new(method, [before_2d, after_2d, floor_2d], subsample_reductions),
         force_l1: None,
         oracle: None,
         euler_steps: Vec::new(),
@@ -385,14 +383,7 @@ fn baseline_figures(measured: &[Subsample], i: usize, [before, floor]: [f64; 2],
         emd_after: after,
         emd_reduction: 1.0 - after / before,
         emd_gap_closed: (before - after) / (before - floor),
-        emd_2d: Emd2d {
-            embedding: method,
-            before: before_2d,
-            after: after_2d,
-            floor: floor_2d,
-            reduction: 1.0 - after_2d / before_2d,
-            subsample_reductions,
-        },
+        emd_2d: Emd2d::new(method, [before_2d, after_2d, floor_2d], subsample_reductions),
         force_l1: None,
         matches_flow: Vec::new(),
     }
