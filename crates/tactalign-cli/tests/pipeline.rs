@@ -389,6 +389,20 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     let norm: serde_json::Value = serde_json::from_str(&norm).unwrap();
     assert_eq!(norm["action"]["mean"].as_array().map(Vec::len), Some(32 * 6));
     ok(&["eval-policy", "--report", "report_index", "--rollouts", "1", "--policy", "policy_index"], cwd);
+    // The robot encoder is recorded from the run directory: moved together, the run still
+    // finds it.
+    let encoder = config["robot_encoder"].as_str().unwrap();
+    assert_eq!(Path::new(encoder).parent(), Some(Path::new("..")), "{encoder}");
+    let moved = cwd.join("moved");
+    std::fs::create_dir(&moved).unwrap();
+    let encoder_dir = Path::new(encoder).file_name().unwrap();
+    for dir in [Path::new("policy_index").as_os_str(), encoder_dir] {
+        std::fs::rename(cwd.join(dir), moved.join(dir)).unwrap();
+    }
+    ok(&["eval-policy", "--report", "report_moved", "--rollouts", "1", "--policy", "moved/policy_index"], cwd);
+    for dir in [Path::new("policy_index").as_os_str(), encoder_dir] {
+        std::fs::rename(moved.join(dir), cwd.join(dir)).unwrap();
+    }
 
     // The learnability ladder's rungs: privileged inputs (the object pose and the
     // true contact forces, known on the seen object's pivoting demonstrations) and

@@ -2,7 +2,7 @@
 //! through [`tactalign_data::files`] (what is on disk is either the old file or the
 //! whole new one), bounded reads of regular files, directories.
 
-use std::path::Path;
+use std::path::{Component, Path, PathBuf};
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -40,4 +40,50 @@ pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
 /// Creates `dir` and its parents.
 pub fn create_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(ModelError::io("creating directory", dir))
+}
+
+/// `path` (relative to the current directory, or absolute) as seen from the
+/// directory `from`, through `..` where it lies outside: what a run records, so that
+/// a run directory moved or shared together with what it names still finds it.
+/// Lexical: `.` is dropped and `..` folded, links are not followed.
+pub fn relative_to(path: &Path, from: &Path) -> PathBuf {
+    let (Ok(path), Ok(from)) = (std::path::absolute(path), std::path::absolute(from)) else {
+        return path.to_path_buf();
+    };
+    let (path, from) = (lexical(&path), lexical(&from));
+    let common = path.components().zip(from.components()).take_while(|(a, b)| a == b).count();
+    let mut out: PathBuf = from.components().skip(common).map(|_| Component::ParentDir).collect();
+    out.extend(path.components().skip(common));
+    if out.as_os_str().is_empty() { PathBuf::from(".") } else { out }
+}
+
+/// `path` with `.` dropped and `..` folded into its parent.
+fn lexical(path: &Path) -> PathBuf {
+    let mut out = PathBuf::new();
+    for part in path.components() {
+        match part {
+            Component::CurDir => {}
+            Component::ParentDir => {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths_are_recorded_as_seen_from_the_run() {
+        let run = Path::new("/data/runs/bench/policy_pivoting_full");
+        assert_eq!(relative_to(Path::new("/data/runs/bench/encoder_robot"), run), Path::new("../encoder_robot"));
+        assert_eq!(relative_to(Path::new("/data/runs/bench/policy_pivoting_full/x"), run), Path::new("x"));
+        assert_eq!(relative_to(Path::new("/elsewhere/./enc/../enc2"), run), Path::new("../../../../elsewhere/enc2"));
+        assert_eq!(relative_to(run, run), Path::new("."));
+        // Relative paths are taken from the current directory, on both sides.
+        assert_eq!(relative_to(Path::new("runs/enc"), Path::new("runs/policy")), Path::new("../enc"));
+    }
 }

@@ -170,7 +170,7 @@ pub(crate) fn load_policy_and_encoder(
     let policy = Policy::load(path, dev).with_context(|| format!("cannot load the policy {}", path.display()))?;
     let encoder = match (
         policy.network().uses_tactile(),
-        robot_encoder.map(Path::to_path_buf).or(policy.spec.robot_encoder.clone()),
+        robot_encoder.map(Path::to_path_buf).or_else(|| policy.robot_encoder()),
     ) {
         (false, _) => None,
         (true, Some(e)) => {

@@ -157,7 +157,9 @@ pub struct PolicySpec {
     #[serde(default = "own_time")]
     pub human_pace: f64,
     /// The robot encoder the robot latents came from (their `encoder` metadata):
-    /// rollouts encode the skin with it.
+    /// rollouts encode the skin with it. Relative to the run directory
+    /// ([`crate::fs::relative_to`]; an earlier build recorded it as given), so that
+    /// the run can be moved with it: [`Policy::robot_encoder`] resolves it.
     pub robot_encoder: Option<PathBuf>,
     /// The robot's sensor layout (post-processing at run time).
     pub robot_sensor: Option<SensorLayout>,
@@ -335,7 +337,8 @@ pub fn train_policy(
         .and_then(|r| r.latents)
         .and_then(|(l, _)| l.metadata.get("encoder"))
         .map(PathBuf::from)
-        .or_else(|| inputs.robot_encoder.filter(|_| latent_dim > 0).map(Path::to_path_buf));
+        .or_else(|| inputs.robot_encoder.filter(|_| latent_dim > 0).map(Path::to_path_buf))
+        .map(|encoder| crate::fs::relative_to(&encoder, run));
     let spec = PolicySpec {
         task,
         variant,
@@ -376,7 +379,7 @@ pub fn train_policy(
     let model = Act::new(cfg, dims, &train_device);
     let data = PolicyData { samples: all, dims, chunk: cfg.chunk };
     let model = fit(model, &data, None, &artifacts, &cfg.train, run, resume)?;
-    Ok(Policy { spec, norm, model: model.valid(), device: device.clone() })
+    Ok(Policy { spec, norm, model: model.valid(), device: device.clone(), run: run.to_path_buf() })
 }
 
 /// A trained policy, ready to act.
@@ -388,6 +391,8 @@ pub struct Policy {
     pub norm: PolicyNorm,
     model: Act,
     device: Device,
+    /// Its run directory (`RUN` of `RUN/checkpoints/<step>/pretrained_model`).
+    run: PathBuf,
 }
 
 impl Policy {
@@ -435,7 +440,9 @@ impl Policy {
         }
         let policy = Self::init(spec, norm, device);
         let model = checkpoint::load_weights(policy.model, &dir.join(WEIGHTS_FILE))?;
-        Ok(Self { model, ..policy })
+        // RUN of RUN/checkpoints/<step>/pretrained_model.
+        let run = dir.ancestors().nth(3).map_or_else(|| dir.clone(), Path::to_path_buf);
+        Ok(Self { model, run, ..policy })
     }
 
     /// A policy of `spec` with freshly initialised weights (for latency benchmarks
@@ -448,7 +455,16 @@ impl Policy {
             action: spec.action_names.len(),
         };
         let model = Act::new(&spec.policy, dims, device);
-        Self { spec, norm, model, device: device.clone() }
+        Self { spec, norm, model, device: device.clone(), run: PathBuf::from(".") }
+    }
+
+    /// The robot encoder its rollouts encode the skin with, where it lies now:
+    /// [`PolicySpec::robot_encoder`] from the run directory it was loaded from (a
+    /// path an earlier build recorded as given is kept where it still exists).
+    pub fn robot_encoder(&self) -> Option<PathBuf> {
+        let recorded = self.spec.robot_encoder.as_ref()?;
+        let moved = self.run.join(recorded);
+        Some(if moved.exists() || !recorded.exists() { moved } else { recorded.clone() })
     }
 
     /// The network (inference copy).
