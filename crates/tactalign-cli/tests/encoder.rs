@@ -76,11 +76,18 @@ fn killed_run_resumes_to_the_same_weights_and_encodes() {
     assert!(!out.status.success());
     assert!(text(&out).contains("already holds checkpoints"), "{}", text(&out));
 
-    ok(&["train-encoder", "--embodiment", "robot", "--out", "killed", "--resume"], cwd);
+    // Resumed after the run and its recordings were moved together (the run records
+    // them relative to itself).
+    std::fs::create_dir(cwd.join("moved")).unwrap();
+    for dir in ["killed", "bench"] {
+        std::fs::rename(cwd.join(dir), cwd.join("moved").join(dir)).unwrap();
+    }
+    ok(&["train-encoder", "--embodiment", "robot", "--out", "moved/killed", "--resume"], cwd);
+    std::fs::rename(cwd.join("moved/bench"), cwd.join("bench")).unwrap();
     let a = std::fs::read(cwd.join("full").join(weights)).unwrap();
-    let b = std::fs::read(cwd.join("killed").join(weights)).unwrap();
+    let b = std::fs::read(cwd.join("moved/killed").join(weights)).unwrap();
     assert!(a == b, "resumed weights differ from the uninterrupted run's");
-    assert_eq!(metrics_without_timing(&cwd.join("full")), metrics_without_timing(&cwd.join("killed")));
+    assert_eq!(metrics_without_timing(&cwd.join("full")), metrics_without_timing(&cwd.join("moved/killed")));
 
     // Encode the held-out force-plate recording: one latent per fingertip per frame.
     let printed =

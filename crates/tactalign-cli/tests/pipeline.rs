@@ -348,32 +348,30 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     // history of three frames of its position and the wrist rotation, actions
     // relative to the hand with statistics per chunk step, and the human
     // demonstrations retimed to the robot's pace).
-    let out = tactalign(
-        &[
-            "train-policy",
-            "--data",
-            "bench",
-            "--task",
-            "pivoting",
-            "--variant",
-            "full",
-            "--fingers",
-            "index",
-            "--history",
-            "3",
-            "--relative-actions",
-            "--retime-human",
-            "--robot-latents",
-            "co_robot.safetensors",
-            "--human-latents",
-            "co_aligned.safetensors",
-            "--preset",
-            "tiny",
-            "--out",
-            "policy_index",
-        ],
-        cwd,
-    );
+    let index_args = [
+        "train-policy",
+        "--data",
+        "bench",
+        "--task",
+        "pivoting",
+        "--variant",
+        "full",
+        "--fingers",
+        "index",
+        "--history",
+        "3",
+        "--relative-actions",
+        "--retime-human",
+        "--robot-latents",
+        "co_robot.safetensors",
+        "--human-latents",
+        "co_aligned.safetensors",
+        "--preset",
+        "tiny",
+        "--out",
+        "policy_index",
+    ];
+    let out = tactalign(&index_args, cwd);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let config =
         std::fs::read_to_string(cwd.join("policy_index/checkpoints/last/pretrained_model/config.json")).unwrap();
@@ -403,6 +401,10 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     for dir in [Path::new("policy_index").as_os_str(), encoder_dir] {
         std::fs::rename(moved.join(dir), cwd.join(dir)).unwrap();
     }
+    // Its inputs are recorded the same way, so the same command resumes it.
+    let mut again: Vec<&str> = index_args.to_vec();
+    again.push("--resume");
+    ok(&again, cwd);
 
     // The learnability ladder's rungs: privileged inputs (the object pose and the
     // true contact forces, known on the seen object's pivoting demonstrations) and

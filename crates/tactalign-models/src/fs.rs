@@ -57,6 +57,14 @@ pub fn relative_to(path: &Path, from: &Path) -> PathBuf {
     if out.as_os_str().is_empty() { PathBuf::from(".") } else { out }
 }
 
+/// Where a path that a run recorded with [`relative_to`] lies now, seen from the
+/// current directory: `run` joined with it, or the path itself where an earlier
+/// build recorded it as given and it exists there.
+pub fn resolve_recorded(recorded: &Path, run: &Path) -> PathBuf {
+    let moved = run.join(recorded);
+    if moved.exists() || !recorded.exists() { moved } else { recorded.to_path_buf() }
+}
+
 /// `path` with `.` dropped and `..` folded into its parent.
 fn lexical(path: &Path) -> PathBuf {
     let mut out = PathBuf::new();

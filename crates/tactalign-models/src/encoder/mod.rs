@@ -57,7 +57,9 @@ pub struct EncoderSpec {
     pub layout: TokenLayout,
     /// Post-processing applied before windowing.
     pub signal: SignalConfig,
-    /// The recordings it was trained on, as given.
+    /// The recordings it was trained on, relative to the run directory
+    /// ([`crate::fs::relative_to`]; an earlier build recorded them as given), so
+    /// that a run moved together with them resumes: [`resume_spec`] resolves them.
     pub datasets: Vec<PathBuf>,
     /// Model and training config.
     pub encoder: EncoderConfig,
@@ -106,11 +108,12 @@ pub fn train_encoder(
         fingers,
         layout: rec.layout.clone(),
         signal,
-        datasets: datasets.to_vec(),
+        datasets: datasets.iter().map(|d| crate::fs::relative_to(d, run)).collect(),
         encoder: cfg.clone(),
     };
     if resume {
-        let saved = resume_spec(run)?;
+        let mut saved = resume_spec(run)?;
+        saved.datasets = saved.datasets.iter().map(|d| crate::fs::relative_to(d, run)).collect();
         if saved != spec {
             return Err(ModelError::Input {
                 reason: "the recordings or config differ from the checkpoint's config.json; resume with those".into(),
@@ -133,12 +136,15 @@ pub fn train_encoder(
     Ok(Encoder { spec, norm, model: model.valid(), device: device.inner() })
 }
 
-/// The spec in the last checkpoint of `run`, to resume it with.
+/// The spec in the last checkpoint of `run`, to resume it with: its recordings
+/// where they lie now, seen from the current directory.
 pub fn resume_spec(run: &Path) -> Result<EncoderSpec> {
     let Some((_, dir)) = checkpoint::last_checkpoint(run)? else {
         return Err(ModelError::Input { reason: "nothing to resume: no checkpoints/last".into(), path: run.into() });
     };
-    read_json(&dir.join(checkpoint::PRETRAINED_DIR).join(CONFIG_FILE))
+    let mut spec: EncoderSpec = read_json(&dir.join(checkpoint::PRETRAINED_DIR).join(CONFIG_FILE))?;
+    spec.datasets = spec.datasets.iter().map(|d| crate::fs::resolve_recorded(d, run)).collect();
+    Ok(spec)
 }
 
 /// A trained encoder, ready for inference.

@@ -163,7 +163,8 @@ pub struct PolicySpec {
     pub robot_encoder: Option<PathBuf>,
     /// The robot's sensor layout (post-processing at run time).
     pub robot_sensor: Option<SensorLayout>,
-    /// Inputs, as given: datasets and latents files.
+    /// Inputs: datasets and latents files, relative to the run directory (an
+    /// earlier build recorded them as given).
     pub inputs: Vec<PathBuf>,
     /// Training samples per embodiment.
     pub samples: BTreeMap<String, usize>,
@@ -306,8 +307,8 @@ pub fn train_policy(
         let Some(source) = source else { continue };
         let s = samples(&source, task, &finger_slots(&source, fingers)?, cfg, retarget)?;
         counts.insert(source.dataset.spec().embodiment.name().to_string(), s.len);
-        paths.push(source.path.to_path_buf());
-        paths.extend(source.latents.map(|(_, p)| p.to_path_buf()));
+        paths.push(crate::fs::relative_to(source.path, run));
+        paths.extend(source.latents.map(|(_, p)| crate::fs::relative_to(p, run)));
         all.extend(s);
     }
     let Some(main) = inputs.robot.or(inputs.human) else {
@@ -361,7 +362,11 @@ pub fn train_policy(
                 path: run.into(),
             })?
             .1;
-        let saved: PolicySpec = read_json(&dir.join(checkpoint::PRETRAINED_DIR).join(CONFIG_FILE))?;
+        let mut saved: PolicySpec = read_json(&dir.join(checkpoint::PRETRAINED_DIR).join(CONFIG_FILE))?;
+        // Paths an earlier build recorded as given, as this one records them.
+        let now = |p: &PathBuf| crate::fs::relative_to(&crate::fs::resolve_recorded(p, run), run);
+        saved.inputs = saved.inputs.iter().map(now).collect();
+        saved.robot_encoder = saved.robot_encoder.as_ref().map(now);
         if saved != spec {
             return Err(ModelError::Input {
                 reason: "the inputs or config differ from the checkpoint's config.json; resume with those".into(),
@@ -462,9 +467,7 @@ impl Policy {
     /// [`PolicySpec::robot_encoder`] from the run directory it was loaded from (a
     /// path an earlier build recorded as given is kept where it still exists).
     pub fn robot_encoder(&self) -> Option<PathBuf> {
-        let recorded = self.spec.robot_encoder.as_ref()?;
-        let moved = self.run.join(recorded);
-        Some(if moved.exists() || !recorded.exists() { moved } else { recorded.clone() })
+        Some(crate::fs::resolve_recorded(self.spec.robot_encoder.as_ref()?, &self.run))
     }
 
     /// The network (inference copy).
