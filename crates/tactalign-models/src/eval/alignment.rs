@@ -664,3 +664,44 @@ impl Sensitivity {
         self.rows.iter().find(|r| r.lambda == lambda && r.delta == delta)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn figures(emd_after: f64, reduction_2d: f64, force: [f64; 3]) -> BaselineFigures {
+        BaselineFigures {
+            emd_after,
+            emd_reduction: 0.0,
+            emd_gap_closed: 0.0,
+            emd_2d: Emd2d::new(Method::Pca, [1.0, 1.0 - reduction_2d, 0.0], Vec::new()),
+            force_l1: Some(MeanStd { mean: force, std: [0.0; 3] }),
+            matches_flow: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_baseline_within_the_margin_of_the_flow_is_named_as_a_tie() {
+        let flow = serde_json::json!({
+            "emd_before": 10.0, "emd_after": 2.0, "emd_floor": 1.0, "emd_reduction": 0.8, "emd_gap_closed": 0.89,
+            "n_samples": 10, "n_seeds": 1, "n_pairs": 5, "pair_coverage": {"human": 1.0, "robot": 1.0},
+            "emd_2d": {"before": 1.0, "after": 0.2, "floor": 0.0, "reduction": 0.8},
+            "force_l1": {
+                "r2r": {"mean": [0.1, 0.1, 0.1], "std": [0.0, 0.0, 0.0]},
+                "h2r_raw": {"mean": [1.0, 1.0, 1.0], "std": [0.0, 0.0, 0.0]},
+                "h2r_aligned": {"mean": [0.2, 0.2, 0.2], "std": [0.0, 0.0, 0.0]},
+                "h2r_reduction": [0.8, 0.8, 0.8], "n_robot_train": 1, "n_robot_test": 1, "n_human": 1
+            }
+        });
+        let mut report: AlignmentReport = serde_json::from_value(flow).unwrap();
+        report.baselines = Some(Baselines {
+            // Just within 5 % on the EMD and Fz, better on Fx; clearly worse elsewhere.
+            moment_matching: figures(2.09, 0.5, [0.1, 0.5, 0.209]),
+            gaussian_ot: figures(3.0, 0.7, [0.5, 0.5, 0.5]),
+        });
+        report.mark_ties();
+        let b = report.baselines.unwrap();
+        assert_eq!(b.moment_matching.matches_flow, ["emd", "force_fx", "force_fz"]);
+        assert!(b.gaussian_ot.matches_flow.is_empty(), "{:?}", b.gaussian_ot.matches_flow);
+    }
+}
