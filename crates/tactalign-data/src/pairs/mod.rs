@@ -19,8 +19,10 @@
 //! object pose and the fingertip position are known at both of its frames. A pair
 //! joins the latents of `(episode, frame i, fingertip k)` on each side.
 //!
-//! - [`search`]: the exact search of the `N` nearest under `S`;
-//! - [`oracle`]: the oracle coupling by ground-truth force, the ceiling.
+//! - `pairs::search`: the exact search of the `N` nearest under `S` (its module docs
+//!   say why it cannot miss a neighbour);
+//! - `pairs::oracle`: the oracle coupling by ground-truth force ([`force_pairs`]), the
+//!   ceiling.
 
 mod oracle;
 mod search;
