@@ -10,6 +10,7 @@ use tactalign_models::Backend;
 use tactalign_models::eval::embedding::Method;
 use tactalign_models::policy::Variant;
 use tactalign_models::train::TrainConfig;
+use tactalign_sim::hardware::HardwareVariant;
 use tactalign_sim::synth::Preset;
 
 use crate::commands::sensitivity;
@@ -95,6 +96,10 @@ pub(crate) enum Command {
         /// benchmark, off with `--data`.
         #[arg(long)]
         oracle: Option<bool>,
+        /// The generated benchmark's glove, skin and fingertips (as `synth
+        /// --hardware`).
+        #[arg(long, default_value = "standard", conflicts_with = "data")]
+        hardware: HardwareVariant,
         /// Also train the four policy variants per task and roll them out.
         #[arg(long)]
         policies: bool,
@@ -135,6 +140,11 @@ pub(crate) enum Command {
         /// --privileged`; the default, as the paper, leaves it unknown elsewhere).
         #[arg(long)]
         object_pose_everywhere: bool,
+        /// The glove, skin and fingertips to record with: `standard`, or a variant
+        /// for robustness studies (`glove_response`, `skin_4x4`, `firm_tips`; the
+        /// guide's "Hardware variants").
+        #[arg(long, default_value = "standard")]
+        hardware: HardwareVariant,
     },
     /// Write a random but valid dataset (right shapes and ranges, no physics) to
     /// try the data layer and other tools on, then summarise it.

@@ -31,15 +31,16 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
         commands::OUTSIDE_DATASETS.store(true, std::sync::atomic::Ordering::Relaxed);
     }
     match cli.command {
-        Command::Pipeline { preset, out, data, seed, oracle, policies, jobs } => {
+        Command::Pipeline { preset, out, data, seed, oracle, hardware, policies, jobs } => {
             let oracle = oracle.unwrap_or(data.is_none());
             let cores = std::thread::available_parallelism().map_or(1, usize::from);
             let jobs = jobs.map_or(cores.min(2), |j| usize::try_from(j).unwrap_or(usize::MAX));
-            pipeline::pipeline_command(w, &pipeline::PipelineArgs { preset, out, data, seed, oracle, policies, jobs })
+            let args = pipeline::PipelineArgs { preset, out, data, seed, oracle, hardware, policies, jobs };
+            pipeline::pipeline_command(w, &args)
         }
         Command::Info { dir, json } => data::print_summary(w, &dir, json),
-        Command::Synth { preset, seed, out, overwrite, object_pose_everywhere } => {
-            let cfg = SynthConfig { object_pose_everywhere, ..SynthConfig::preset(preset) };
+        Command::Synth { preset, seed, out, overwrite, object_pose_everywhere, hardware } => {
+            let cfg = SynthConfig { object_pose_everywhere, hardware, ..SynthConfig::preset(preset) };
             data::synth_command(w, &cfg, preset, seed, &out, overwrite)
         }
         Command::Sample { embodiment, episodes, frames, seed, out, overwrite } => {

@@ -345,3 +345,28 @@ fn a_manifest_is_contained_and_checked_before_any_stage_runs() {
     std::fs::write(&path, manifest.to_string()).unwrap();
     ok(&allowed, cwd);
 }
+
+#[test]
+fn a_pipeline_resumes_only_the_benchmark_it_asks_for() {
+    let dir = tempfile::tempdir().unwrap();
+    let cwd = dir.path();
+    copy_dir(&fixture().join("bench"), &cwd.join("g"));
+    // The run directory holds the tiny benchmark of seed 0 on the standard hardware.
+    let resumed = |extra: &[&str], says: &[&str]| {
+        let mut args = vec!["pipeline", "--preset", "tiny", "--out", "g"];
+        args.extend_from_slice(extra);
+        refused(&args, cwd, says);
+        assert!(!cwd.join("g/encoder_human").exists(), "a stage ran on another benchmark");
+    };
+    resumed(&["--seed", "5"], &["g/manifest.json", "seed 0", "not the \"tiny\", 5 and standard asked for"]);
+    resumed(&["--hardware", "skin_4x4"], &["hardware standard", "skin_4x4 asked for"]);
+    resumed(&["--hardware", "thick"], &["unknown hardware \"thick\""]);
+    // Policies roll out on the standard hardware only.
+    let path = cwd.join("g/manifest.json");
+    let mut manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    manifest["config"]["hardware"] = "skin_4x4".into();
+    std::fs::write(&path, manifest.to_string()).unwrap();
+    resumed(&["--hardware", "skin_4x4", "--policies"], &["config.hardware is skin_4x4", "without --policies"]);
+    // A lab's own data has no generated hardware to choose.
+    refused(&["pipeline", "--data", "g", "--hardware", "firm_tips", "--out", "r"], cwd, &["--hardware", "--data"]);
+}

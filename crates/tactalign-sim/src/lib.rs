@@ -8,6 +8,7 @@
 
 pub mod env;
 pub mod hand;
+pub mod hardware;
 pub mod objects;
 pub mod record;
 pub mod sensors;

@@ -21,14 +21,14 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tactalign_data::lerobot::{WriteOptions, write_dataset};
 use tactalign_data::lock::OutputLock;
-use tactalign_data::recording::{Dataset, DatasetSpec, Embodiment, EpisodeMeta, ObjectCategory, SensorLayout};
+use tactalign_data::recording::{Dataset, DatasetSpec, Embodiment, EpisodeMeta, ObjectCategory};
 use tactalign_data::task::Task;
 
-use crate::hand::Hand;
+use crate::hardware::HardwareVariant;
 use crate::objects::{ObjectSpec, objects_of};
 use crate::record::{RecordOptions, Recording, Sensor, record};
-use crate::sensors::glove::{Glove, GloveParams, GloveSession};
-use crate::sensors::skin::{Skin, SkinParams, SkinSession};
+use crate::sensors::glove::{Glove, GloveSession};
+use crate::sensors::skin::{Skin, SkinSession};
 use crate::tasks::touch::{Touch, TouchMode};
 use crate::tasks::{Scene, build_scene};
 use crate::world::World;
@@ -103,6 +103,10 @@ pub struct SynthConfig {
     /// the alignment demonstrations alone). For privileged diagnosis policies.
     #[serde(default)]
     pub object_pose_everywhere: bool,
+    /// The glove, skin and fingertips recorded with ([`HardwareVariant`]; the
+    /// standard one is left out of the manifest).
+    #[serde(default, skip_serializing_if = "HardwareVariant::is_standard")]
+    pub hardware: HardwareVariant,
 }
 
 impl SynthConfig {
@@ -127,6 +131,7 @@ impl SynthConfig {
             force_frames,
             episodes_per_session: 10,
             object_pose_everywhere: false,
+            hardware: HardwareVariant::Standard,
         }
     }
 }
@@ -301,8 +306,10 @@ impl Manifest {
     }
 }
 
-/// The benchmark's sensors: one glove and one robot hand, made from the seed.
-struct Hardware {
+/// The benchmark's hardware: one glove and one robot hand's skin, made from the
+/// seed, and the variant's fingertips.
+struct Rig {
+    variant: HardwareVariant,
     glove: Glove,
     skin: Skin,
 }
@@ -322,7 +329,7 @@ impl Sessions {
     }
 
     /// Starts a new session when due; returns its id.
-    fn next(&mut self, hw: &Hardware, rng: &mut impl Rng) -> String {
+    fn next(&mut self, hw: &Rig, rng: &mut impl Rng) -> String {
         if self.count.is_multiple_of(self.per_session) {
             match self.embodiment {
                 Embodiment::Human => self.glove = Some(hw.glove.start_session(rng)),
@@ -342,14 +349,14 @@ struct Demo {
 
 /// Records one episode of `task` on `object` (or a touch script), in a fresh world.
 fn run_episode(
-    hw: &Hardware,
+    hw: &Rig,
     sessions: &mut Sessions,
     scene: SceneChoice<'_>,
     object_pose_known: bool,
     rng: &mut ChaCha8Rng,
 ) -> Result<Demo, SynthError> {
     let embodiment = sessions.embodiment;
-    let hand = Hand::of(embodiment);
+    let hand = hw.variant.hand(embodiment);
     let session_id = sessions.next(hw, rng);
     let mut world = World::new();
     let opts = RecordOptions { fps: embodiment.default_fps(), object_pose_known, object_pose_noise: (0.002, 0.02) };
@@ -389,13 +396,12 @@ enum SceneChoice<'a> {
     Touch(TouchMode, f64),
 }
 
-fn spec(embodiment: Embodiment, action_names: Vec<String>) -> DatasetSpec {
-    DatasetSpec {
-        embodiment,
-        fps: embodiment.default_fps(),
-        sensor: SensorLayout::default_for(embodiment),
-        action_names,
-    }
+fn spec(hw: &Rig, embodiment: Embodiment, action_names: Vec<String>) -> DatasetSpec {
+    let sensor = match embodiment {
+        Embodiment::Human => hw.glove.layout(),
+        Embodiment::Robot => hw.skin.layout(),
+    };
+    DatasetSpec { embodiment, fps: embodiment.default_fps(), sensor: sensor.clone(), action_names }
 }
 
 fn push_all(dataset: &mut Dataset, demos: &[Demo]) -> Result<(), SynthError> {
@@ -528,9 +534,12 @@ fn generate(
     progress: Progress<'_>,
 ) -> Result<Manifest, SynthError> {
     let mut master = ChaCha8Rng::seed_from_u64(seed);
-    let hw = Hardware {
-        glove: Glove::new(SensorLayout::glove(), GloveParams::default(), &mut master),
-        skin: Skin::new(SensorLayout::skin(), SkinParams::default(), &mut master),
+    let variant = cfg.hardware;
+    let ((glove_layout, glove), (skin_layout, skin)) = (variant.glove(), variant.skin());
+    let hw = Rig {
+        variant,
+        glove: Glove::new(glove_layout, glove, &mut master),
+        skin: Skin::new(skin_layout, skin, &mut master),
     };
     let mut datasets = Vec::new();
     let mut success = Vec::new();
@@ -560,7 +569,7 @@ fn generate(
 
         // Play data: one long episode per minute.
         let minutes = (cfg.play_s / 60.0).ceil().max(1.0) as usize;
-        let mut play = Dataset::new(spec(embodiment, Task::Pivoting.action_names()))?;
+        let mut play = Dataset::new(spec(&hw, embodiment, Task::Pivoting.action_names()))?;
         for m in 0..minutes {
             progress(&format!("play ({embodiment})"), m, minutes);
             let seconds = (cfg.play_s / minutes as f64).max(1.0);
@@ -572,7 +581,7 @@ fn generate(
         // Force-plate set: episodes of at most 10 s.
         let force_s = cfg.force_frames as f64 / f64::from(embodiment.default_fps());
         let episodes = (force_s / 10.0).ceil().max(1.0) as usize;
-        let mut force = Dataset::new(spec(embodiment, Task::Pivoting.action_names()))?;
+        let mut force = Dataset::new(spec(&hw, embodiment, Task::Pivoting.action_names()))?;
         for e in 0..episodes {
             progress(&format!("force plate ({embodiment})"), e, episodes);
             let seconds = (force_s / episodes as f64).max(1.0);
@@ -583,9 +592,9 @@ fn generate(
         write(Role::Force, embodiment, None, &force)?;
 
         // Task demonstrations.
-        let mut alignment = Dataset::new(spec(embodiment, Task::Pivoting.action_names()))?;
+        let mut alignment = Dataset::new(spec(&hw, embodiment, Task::Pivoting.action_names()))?;
         for &task in &cfg.tasks {
-            let mut cotrain = Dataset::new(spec(embodiment, task.action_names()))?;
+            let mut cotrain = Dataset::new(spec(&hw, embodiment, task.action_names()))?;
             for object in objects_of(task) {
                 let wanted = match (embodiment, object.category) {
                     _ if task == Task::LightBulb => match embodiment {

@@ -11,6 +11,7 @@ use tactalign_data::lerobot::read_dataset;
 use tactalign_data::recording::{Embodiment, SensorLayout};
 use tactalign_data::task::Task;
 use tactalign_sim::hand::Hand;
+use tactalign_sim::hardware::HardwareVariant;
 use tactalign_sim::objects::{objects_of, seen_object};
 use tactalign_sim::record::{RecordOptions, Sensor, record};
 use tactalign_sim::sensors::glove::{Glove, GloveParams};
@@ -148,4 +149,53 @@ fn synth_refuses_an_existing_directory() {
     let err = synth(&SynthConfig::preset(Preset::Tiny), "tiny", 0, tmp.path(), false, &mut |_, _, _| {}).unwrap_err();
     assert!(err.to_string().contains("--overwrite"), "{err}");
     assert_eq!(std::fs::read_to_string(tmp.path().join("notes.txt")).unwrap(), "mine");
+}
+
+#[test]
+fn hardware_variants_record_their_sensors_and_physics() {
+    let tmp = tempfile::tempdir().unwrap();
+    let small = SynthConfig {
+        tasks: vec![Task::Pivoting],
+        alignment_tasks: vec![Task::Pivoting],
+        human_seen: 1,
+        human_per_other_object: 0,
+        robot_seen: 1,
+        human_light_bulb: 0,
+        play_s: 2.0,
+        force_frames: 30,
+        ..SynthConfig::preset(Preset::Tiny)
+    };
+    let standard = tmp.path().join("standard");
+    synth(&small, "custom", 3, &standard, false, &mut |_, _, _| {}).unwrap();
+    let manifest = Manifest::read(&standard).unwrap();
+    assert!(manifest.config.unwrap().hardware.is_standard());
+    // The standard hardware is left out of the manifest, as before variants existed.
+    assert!(!std::fs::read_to_string(standard.join(MANIFEST)).unwrap().contains("hardware"));
+    for hardware in HardwareVariant::ALL.into_iter().filter(|h| !h.is_standard()) {
+        let out = tmp.path().join(hardware.name());
+        let cfg = SynthConfig { hardware, ..small.clone() };
+        synth(&cfg, "custom", 3, &out, false, &mut |_, _, _| {}).unwrap();
+        let manifest = Manifest::read(&out).unwrap();
+        assert_eq!(manifest.config.unwrap().hardware, hardware);
+        for entry in &manifest.datasets {
+            let ds = read_dataset(&out.join(&entry.path)).unwrap();
+            let layout = match entry.embodiment {
+                Embodiment::Human => hardware.glove().0,
+                Embodiment::Robot => hardware.skin().0,
+            };
+            assert_eq!(ds.spec().sensor, layout, "{hardware}: {}", entry.path);
+            // A variant changes what it names and nothing else.
+            let changed = matches!(
+                (hardware, entry.embodiment),
+                (HardwareVariant::GloveResponse, Embodiment::Human)
+                    | (HardwareVariant::Skin4x4, Embodiment::Robot)
+                    | (HardwareVariant::FirmTips, _)
+            );
+            let same = read_dataset(&standard.join(&entry.path)).unwrap();
+            // (Object poses are NaN where unknown, so they are left out.)
+            let (x, y) = (ds.episodes()[0].columns(), same.episodes()[0].columns());
+            let equal = (&x.tactile, &x.fingertip_pos, &x.force) == (&y.tactile, &y.fingertip_pos, &y.force);
+            assert!(equal != changed, "{hardware}: {} changed: {}", entry.path, !equal);
+        }
+    }
 }
