@@ -94,8 +94,11 @@ pub(crate) enum Command {
         /// Train the oracle flow on pairs matched by ground-truth force (the ceiling;
         /// needs force in the alignment recordings). Default: on for the generated
         /// benchmark, off with `--data`.
+        #[arg(long, overrides_with = "no_oracle")]
+        oracle: bool,
+        /// Leave the oracle flow out, also for the generated benchmark.
         #[arg(long)]
-        oracle: Option<bool>,
+        no_oracle: bool,
         /// The generated benchmark's glove, skin and fingertips (as `synth
         /// --hardware`).
         #[arg(long, default_value = "standard", conflicts_with = "data")]

@@ -31,8 +31,8 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
         commands::OUTSIDE_DATASETS.store(true, std::sync::atomic::Ordering::Relaxed);
     }
     match cli.command {
-        Command::Pipeline { preset, out, data, seed, oracle, hardware, policies, jobs } => {
-            let oracle = oracle.unwrap_or(data.is_none());
+        Command::Pipeline { preset, out, data, seed, oracle, no_oracle, hardware, policies, jobs } => {
+            let oracle = !no_oracle && (oracle || data.is_none());
             let cores = std::thread::available_parallelism().map_or(1, usize::from);
             let jobs = jobs.map_or(cores.min(2), |j| usize::try_from(j).unwrap_or(usize::MAX));
             let args = pipeline::PipelineArgs { preset, out, data, seed, oracle, hardware, policies, jobs };

@@ -10,7 +10,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use rand::{RngExt, SeedableRng};
-use tactalign_sim::synth::{MANIFEST, Manifest};
+use tactalign_data::manifest::{MANIFEST, Manifest};
 
 fn spawn(args: &[&str], cwd: &Path) -> Child {
     Command::new(env!("CARGO_BIN_EXE_tactalign"))

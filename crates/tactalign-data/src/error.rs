@@ -165,6 +165,15 @@ pub enum DataError {
         path: PathBuf,
     },
 
+    /// A `manifest.json` that cannot be used, the reason naming the field.
+    #[error("{reason} ({})", path.display())]
+    Manifest {
+        /// What is wrong, naming the field (`datasets[3].path ...`).
+        reason: String,
+        /// The manifest.
+        path: PathBuf,
+    },
+
     /// The destination of a write already exists and overwriting was not asked for.
     #[error("refusing to overwrite an existing dataset ({})", path.display())]
     AlreadyExists {

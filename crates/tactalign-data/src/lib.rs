@@ -14,6 +14,7 @@ pub mod files;
 pub mod lerobot;
 pub mod linalg;
 pub mod lock;
+pub mod manifest;
 pub mod pairs;
 pub mod preprocess;
 pub mod preset;

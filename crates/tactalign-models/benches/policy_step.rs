@@ -14,6 +14,7 @@ use std::time::Instant;
 use burn::tensor::Device;
 use tactalign_data::Preset;
 use tactalign_data::preprocess::Windows;
+use tactalign_data::recording::Frame;
 use tactalign_data::recording::{DatasetSpec, Embodiment, Finger, SensorLayout};
 use tactalign_data::task::Task;
 use tactalign_models::align::flow::{Flow, FlowConfig, FlowSpec, Scaling};
@@ -21,7 +22,6 @@ use tactalign_models::encoder::{Encoder, EncoderConfig, EncoderSpec};
 use tactalign_models::norm::Standardizer;
 use tactalign_models::policy::runner::PolicyRunner;
 use tactalign_models::policy::{Policy, PolicyConfig, PolicyNorm, PolicySpec, Variant};
-use tactalign_sim::env::Frame;
 
 /// The allocator of the `tactalign` binary.
 #[global_allocator]

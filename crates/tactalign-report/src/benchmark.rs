@@ -15,9 +15,9 @@ use std::path::Path;
 use serde::Serialize;
 use tactalign_data::lerobot::read_dataset;
 use tactalign_data::linalg::least_squares;
+use tactalign_data::manifest::{Manifest, Role};
 use tactalign_data::preprocess::{ProcessedEpisode, SignalConfig, process_episode};
 use tactalign_data::recording::{Dataset, Embodiment};
-use tactalign_sim::synth::{Manifest, Role};
 
 pub use crate::ReportError;
 use crate::plot::{HUMAN, HistPanel, ROBOT, Series, TimePanel, histograms, spans, timeseries};

@@ -270,22 +270,21 @@ fn light_bulb_table(s: &mut String, report: &PolicyReport) {
     }
 }
 
-/// The object over time: height and rotation angle; for the light bulb, how far it
-/// has turned in (the rotation about -z, unwrapped) against its seat.
-fn object_panel(task: Task, r: &Rollout, title: String) -> TimePanel {
+/// The object over time: height and rotation angle, or the task's own progress
+/// against its goal where the rollout counts one (the light bulb's turns).
+fn object_panel(r: &Rollout, title: String) -> TimePanel {
     let poses = &r.trace.object_pose;
-    let lines = if task == Task::LightBulb {
-        use tactalign_sim::tasks::light_bulb::{SEAT_TURN_RAD, turned_in};
-        let seat = vec![SEAT_TURN_RAD / std::f32::consts::TAU; poses.len()];
-        vec![("seated".into(), seat, THIRD), ("turned in [turns]".into(), turned_in(poses), ROBOT)]
+    let (lines, y_label) = if let Some(p) = &r.trace.progress {
+        let goal = vec![p.goal; p.values.len()];
+        (vec![("goal".into(), goal, THIRD), (p.label.clone(), p.values.clone(), ROBOT)], p.label.as_str())
     } else {
         let angle = |p: &[f32; 6]| (p[3] * p[3] + p[4] * p[4] + p[5] * p[5]).sqrt();
-        vec![
+        let lines = vec![
             ("height z [m]".into(), poses.iter().map(|p| p[2]).collect(), ROBOT),
             ("rotation angle [rad]".into(), poses.iter().map(angle).collect(), HUMAN),
-        ]
+        ];
+        (lines, "z [m] / tilt [rad]")
     };
-    let y_label = if task == Task::LightBulb { "turns" } else { "z [m] / tilt [rad]" };
     TimePanel {
         title,
         x_label: "time [s]".into(),
@@ -315,7 +314,7 @@ fn rollout_plot(path: &Path, eval: &PolicyEvaluation, r: &Rollout) -> Result<(),
                 .collect(),
             shaded: Vec::new(),
         },
-        object_panel(eval.task, r, title("object")),
+        object_panel(r, title("object")),
         TimePanel {
             title: title("skin (baseline removed)"),
             x_label: "time [s]".into(),

@@ -27,20 +27,7 @@ use crate::world::{FingertipContact, PHYSICS_DT_S, World};
 /// Robot observation rate, frames per second.
 pub const ROBOT_FPS: u32 = Embodiment::Robot.default_fps();
 
-/// One robot frame, as a dataset row.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Frame {
-    /// Raw skin counts, `[K * n * 3]`.
-    pub tactile: Vec<f32>,
-    /// Fingertip positions, metres, `[K * 3]`.
-    pub fingertip_pos: Vec<f32>,
-    /// Wrist position (m) and rotation vector (rad), `[6]`.
-    pub wrist_pose: [f32; 6],
-    /// Object position (m) and rotation vector (rad), `[6]`; NaN where unknown.
-    pub object_pose: [f32; 6],
-    /// Contact force per fingertip, newtons, sensor frame, `[K * 3]`; NaN where unknown.
-    pub force: Vec<f32>,
-}
+pub use tactalign_data::recording::Frame;
 
 /// Why an environment could not be made or stepped.
 #[derive(Debug, thiserror::Error, PartialEq)]

@@ -21,6 +21,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tactalign_data::lerobot::{WriteOptions, write_dataset};
 use tactalign_data::lock::OutputLock;
+use tactalign_data::manifest::{DemoSuccess, MANIFEST, MANIFEST_FORMAT, Manifest, ManifestEntry, REPLACING, Role};
 use tactalign_data::recording::{Dataset, DatasetSpec, Embodiment, EpisodeMeta, ObjectCategory};
 use tactalign_data::task::Task;
 
@@ -134,175 +135,14 @@ impl SynthConfig {
             hardware: HardwareVariant::Standard,
         }
     }
-}
 
-/// What a dataset is for, as the stages read it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Role {
-    /// Unstructured contact, for the encoders.
-    Play,
-    /// Demonstrations with object poses, for the encoders and the pseudo-pairs.
-    Alignment,
-    /// Task demonstrations for the policies (`task` names the task).
-    Cotrain,
-    /// Force-labelled samples, for the force probe.
-    Force,
-}
-
-impl Role {
-    /// The name in `manifest.json` and in the benchmark's directory names.
-    pub fn name(self) -> &'static str {
-        match self {
-            Role::Play => "play",
-            Role::Alignment => "alignment",
-            Role::Cotrain => "cotrain",
-            Role::Force => "force",
-        }
-    }
-}
-
-impl std::fmt::Display for Role {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// One dataset of the benchmark, as listed in `manifest.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ManifestEntry {
-    /// What it is for.
-    pub role: Role,
-    /// Who recorded it.
-    pub embodiment: Embodiment,
-    /// The task, for `cotrain`; null otherwise.
-    pub task: Option<String>,
-    /// Dataset directory, relative to the manifest.
-    pub path: String,
-    /// Episodes.
-    pub episodes: usize,
-    /// Frames.
-    pub frames: usize,
-}
-
-/// How often a demonstrator succeeded on one object.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DemoSuccess {
-    /// Task.
-    pub task: String,
-    /// Object.
-    pub object: String,
-    /// Embodiment.
-    pub embodiment: Embodiment,
-    /// Attempts.
-    pub attempts: usize,
-    /// Successful (kept) demonstrations.
-    pub successes: usize,
-}
-
-/// `manifest.json`: the datasets by role, and what `synth` records about how it
-/// generated them (`preset`, `seed`, `config`, `demonstrator_success`: optional, a
-/// lab's own manifest leaves them out).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Manifest {
-    /// Manifest format version ([`MANIFEST_FORMAT`]).
-    pub format_version: u32,
-    /// The generator's preset name, or `custom`.
-    #[serde(default)]
-    pub preset: String,
-    /// The generator's seed.
-    #[serde(default)]
-    pub seed: u64,
-    /// The generator's sizes.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub config: Option<SynthConfig>,
-    /// Every dataset.
-    pub datasets: Vec<ManifestEntry>,
-    /// Demonstrator success per task, object and embodiment (failed ones are dropped).
-    #[serde(default)]
-    pub demonstrator_success: Vec<DemoSuccess>,
-}
-
-/// The manifest's file name inside the output directory.
-pub const MANIFEST: &str = "manifest.json";
-
-/// Where a manifest's datasets may lie.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum DatasetPaths {
-    /// Inside the manifest's directory, named by relative paths without `..` (the
-    /// default: a manifest cannot make a stage read elsewhere).
-    #[default]
-    Inside,
-    /// Anywhere: absolute paths, `..` and links out of the directory are followed.
-    Anywhere,
-}
-
-/// How a user lets a manifest name datasets elsewhere.
-const OUTSIDE_HINT: &str = "to use datasets elsewhere, pass --allow-outside-datasets";
-
-/// The manifest format this build reads and writes.
-pub const MANIFEST_FORMAT: u64 = 1;
-
-impl Manifest {
-    /// Reads and checks `dir/manifest.json` before any stage uses it: the format
-    /// version; known roles (a `cotrain` dataset with its task); every dataset path
-    /// relative and inside `dir` (no `..`, no absolute path, no link out of it), the
-    /// dataset there, and its episode and frame counts those its `meta/info.json`
-    /// declares.
-    pub fn read(dir: &Path) -> Result<Self, SynthError> {
-        Self::read_with(dir, DatasetPaths::Inside)
-    }
-
-    /// [`Manifest::read`], with the datasets allowed where `paths` says.
-    pub fn read_with(dir: &Path, paths: DatasetPaths) -> Result<Self, SynthError> {
-        let path = dir.join(MANIFEST);
-        let bad = |reason: String| SynthError::Manifest { reason, path: path.clone() };
-        if dir.join(COMMIT).exists() {
-            return Err(bad(
-                "a synth into this directory was killed while replacing the benchmark; run it again to finish".into(),
-            ));
-        }
-        let bytes = tactalign_data::files::read_regular(&path, 16 << 20)?;
-        let raw: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| bad(format!("invalid JSON: {e}")))?;
-        let version = raw.get("format_version").and_then(serde_json::Value::as_u64);
-        if version != Some(MANIFEST_FORMAT) {
-            return Err(bad(format!("format_version {version:?} is not supported, expected {MANIFEST_FORMAT}")));
-        }
-        let manifest: Manifest = serde_json::from_value(raw).map_err(|e| bad(e.to_string()))?;
-        let root = dir.canonicalize().map_err(|e| bad(format!("cannot resolve its directory: {e}")))?;
-        for (i, d) in manifest.datasets.iter().enumerate() {
-            let field = format!("datasets[{i}]");
-            let rel = Path::new(&d.path);
-            let inside = paths == DatasetPaths::Inside;
-            if rel.as_os_str().is_empty()
-                || (inside && rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))))
-            {
-                return Err(bad(format!(
-                    "{field}.path {:?}: a dataset must lie inside the manifest's directory, named by a relative \
-                     path without `..` ({OUTSIDE_HINT})",
-                    d.path
-                )));
-            }
-            let full = dir.join(rel).canonicalize().map_err(|e| bad(format!("{field}.path {:?}: {e}", d.path)))?;
-            if inside && !full.starts_with(&root) {
-                return Err(bad(format!(
-                    "{field}.path {:?} leads out of the manifest's directory, to {} ({OUTSIDE_HINT})",
-                    d.path,
-                    full.display()
-                )));
-            }
-            if d.role == Role::Cotrain && d.task.is_none() {
-                return Err(bad(format!("{field}.task: a cotrain dataset needs its task")));
-            }
-            let info = tactalign_data::lerobot::read_info(&full)?;
-            if (info.total_episodes, info.total_frames) != (d.episodes, d.frames) {
-                return Err(bad(format!(
-                    "{field} ({}) lists {} episodes and {} frames; its meta/info.json declares {} and {}",
-                    d.path, d.episodes, d.frames, info.total_episodes, info.total_frames
-                )));
-            }
-        }
-        Ok(manifest)
+    /// The settings the benchmark in `dir` was generated with, as its manifest records
+    /// them; `None` for a manifest without them (a lab's own data).
+    pub fn of(manifest: &Manifest, dir: &Path) -> Result<Option<Self>, SynthError> {
+        let Some(config) = &manifest.config else { return Ok(None) };
+        serde_json::from_value(config.clone())
+            .map(Some)
+            .map_err(|e| SynthError::Manifest { reason: format!("config: {e}"), path: dir.join(MANIFEST) })
     }
 }
 
@@ -419,7 +259,7 @@ const STAGING: &str = ".synth.staging";
 /// Where the datasets it replaces wait while a new benchmark moves into place.
 const REPLACED: &str = ".synth.replaced";
 /// Present from the moment the staged benchmark is complete until it is in place.
-const COMMIT: &str = ".synth.commit";
+const COMMIT: &str = REPLACING;
 
 /// Generates the benchmark into `out` and returns its manifest.
 ///
@@ -657,7 +497,10 @@ fn generate(
         format_version: MANIFEST_FORMAT as u32,
         preset: preset.into(),
         seed,
-        config: Some(cfg.clone()),
+        config: Some(
+            serde_json::to_value(cfg)
+                .map_err(|e| SynthError::Manifest { reason: format!("config: {e}"), path: out.join(MANIFEST) })?,
+        ),
         datasets,
         demonstrator_success: success,
     };

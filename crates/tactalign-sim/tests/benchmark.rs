@@ -8,6 +8,7 @@ use std::path::Path;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tactalign_data::lerobot::read_dataset;
+use tactalign_data::manifest::{MANIFEST, Manifest, Role};
 use tactalign_data::recording::{Embodiment, SensorLayout};
 use tactalign_data::task::Task;
 use tactalign_sim::hand::Hand;
@@ -16,7 +17,7 @@ use tactalign_sim::objects::{objects_of, seen_object};
 use tactalign_sim::record::{RecordOptions, Sensor, record};
 use tactalign_sim::sensors::glove::{Glove, GloveParams};
 use tactalign_sim::sensors::skin::{Skin, SkinParams};
-use tactalign_sim::synth::{MANIFEST, Manifest, Preset, Role, SynthConfig, synth};
+use tactalign_sim::synth::{Preset, SynthConfig, synth};
 use tactalign_sim::tasks::pivoting::Pivoting;
 use tactalign_sim::tasks::{Scene, build_scene};
 use tactalign_sim::world::World;
@@ -168,7 +169,7 @@ fn hardware_variants_record_their_sensors_and_physics() {
     let standard = tmp.path().join("standard");
     synth(&small, "custom", 3, &standard, false, &mut |_, _, _| {}).unwrap();
     let manifest = Manifest::read(&standard).unwrap();
-    assert!(manifest.config.unwrap().hardware.is_standard());
+    assert!(SynthConfig::of(&manifest, &standard).unwrap().unwrap().hardware.is_standard());
     // The standard hardware is left out of the manifest, as before variants existed.
     assert!(!std::fs::read_to_string(standard.join(MANIFEST)).unwrap().contains("hardware"));
     for hardware in HardwareVariant::ALL.into_iter().filter(|h| !h.is_standard()) {
@@ -176,7 +177,7 @@ fn hardware_variants_record_their_sensors_and_physics() {
         let cfg = SynthConfig { hardware, ..small.clone() };
         synth(&cfg, "custom", 3, &out, false, &mut |_, _, _| {}).unwrap();
         let manifest = Manifest::read(&out).unwrap();
-        assert_eq!(manifest.config.unwrap().hardware, hardware);
+        assert_eq!(SynthConfig::of(&manifest, &out).unwrap().unwrap().hardware, hardware);
         for entry in &manifest.datasets {
             let ds = read_dataset(&out.join(&entry.path)).unwrap();
             let layout = match entry.embodiment {

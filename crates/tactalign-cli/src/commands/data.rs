@@ -5,11 +5,12 @@ use std::path::Path;
 
 use anyhow::Context;
 use tactalign_data::lerobot::{WriteOptions, read_dataset, write_dataset};
+use tactalign_data::manifest::MANIFEST;
 use tactalign_data::preprocess::SignalConfig;
 use tactalign_data::recording::Embodiment;
 use tactalign_data::sample::sample_dataset;
 use tactalign_data::summary::summarize;
-use tactalign_sim::synth::{MANIFEST, Preset, SynthConfig, synth};
+use tactalign_sim::synth::{Preset, SynthConfig, synth};
 
 /// `tactalign info`: what a dataset holds, as text or JSON.
 pub(crate) fn print_summary(w: &mut impl Write, dir: &Path, json: bool) -> anyhow::Result<()> {

@@ -5,12 +5,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use tactalign_data::lerobot::read_dataset;
+use tactalign_data::manifest::{MANIFEST, Role};
 use tactalign_data::recording::Embodiment;
 use tactalign_models::encoder::{Encoder, EncoderConfig, resume_spec, train_encoder};
 use tactalign_models::eval::encoder::{EncoderEvalConfig, evaluate_encoder};
 use tactalign_models::probe::ProbeConfig;
 use tactalign_models::{Backend, device};
-use tactalign_sim::synth::{MANIFEST, Preset, Role};
+use tactalign_sim::synth::Preset;
 
 use crate::args::RunArgs;
 use crate::commands::read_manifest;

@@ -12,8 +12,8 @@ pub(crate) mod sensitivity;
 use std::path::Path;
 
 use anyhow::Context;
+use tactalign_data::manifest::{DatasetPaths, Manifest};
 use tactalign_models::latents::Latents;
-use tactalign_sim::synth::{DatasetPaths, Manifest};
 
 /// Reads a latents file, naming it on failure.
 pub(crate) fn read_latents(path: &Path) -> anyhow::Result<Latents> {

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use tactalign_data::lerobot::read_dataset;
+use tactalign_data::manifest::{MANIFEST, Role};
 use tactalign_data::recording::{Dataset, Embodiment, Finger, ObjectCategory};
 use tactalign_data::task::Task;
 use tactalign_models::encoder::Encoder;
@@ -14,7 +15,6 @@ use tactalign_models::latents::Latents;
 use tactalign_models::policy::data::Source;
 use tactalign_models::policy::{Policy, PolicyConfig, PolicyInputs, PolicySpec, Variant, train_policy};
 use tactalign_models::{Backend, device};
-use tactalign_sim::synth::{MANIFEST, Role};
 
 use crate::args::RunArgs;
 use crate::commands::{read_latents, read_manifest};

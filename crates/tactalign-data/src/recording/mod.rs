@@ -5,8 +5,10 @@
 
 mod embodiment;
 mod episode;
+mod frame;
 mod layout;
 
 pub use embodiment::{Embodiment, Finger, ObjectCategory};
 pub use episode::{Dataset, DatasetSpec, Episode, EpisodeColumns, EpisodeMeta, FrameArray, POSE_DIM};
+pub use frame::Frame;
 pub use layout::{AXES, FingertipShape, GLOVE_TIP, SKIN_TIP, SensorLayout};

@@ -22,6 +22,7 @@ use tactalign_data::recording::{Dataset, Embodiment, FrameArray, ObjectCategory}
 use tactalign_data::task::Task;
 use tactalign_sim::env::{Env, Frame, ROBOT_FPS};
 use tactalign_sim::objects::{ObjectSpec, objects_of};
+use tactalign_sim::tasks::light_bulb::{SEAT_TURN_RAD, turned_in};
 
 use crate::encoder::Encoder;
 use crate::error::{ModelError, Result};
@@ -40,6 +41,33 @@ pub struct RolloutTrace {
     pub object_pose: Vec<[f32; 6]>,
     /// Norm of each fingertip's baseline-removed skin values, counts, `[K]`.
     pub tactile_norm: Vec<Vec<f32>>,
+    /// How far the task has come at each step, for a task whose scene counts it other
+    /// than by the object's pose (the light bulb: turns).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub progress: Option<Progress>,
+}
+
+/// A task's own measure of how far it has come, one value per control step.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    /// What is counted, with its unit (`"turned in [turns]"`).
+    pub label: String,
+    /// Its value at each step.
+    pub values: Vec<f32>,
+    /// The value at which the task is done.
+    pub goal: f32,
+}
+
+impl Progress {
+    /// The progress of `task` along `poses` (object position and rotation vector per
+    /// step), if its scene counts one.
+    fn of(task: Task, poses: &[[f32; 6]]) -> Option<Self> {
+        (task == Task::LightBulb).then(|| Progress {
+            label: "turned in [turns]".into(),
+            values: turned_in(poses),
+            goal: SEAT_TURN_RAD / std::f32::consts::TAU,
+        })
+    }
 }
 
 /// One rollout.
@@ -55,6 +83,15 @@ pub struct Rollout {
     pub success: bool,
     /// What happened.
     pub trace: RolloutTrace,
+}
+
+impl Rollout {
+    /// The rollout of `task` on `object` that ended as `success`, its trace completed
+    /// with the task's progress.
+    fn finish(object: &ObjectSpec, seed: u64, success: bool, mut trace: RolloutTrace, task: Task) -> Self {
+        trace.progress = Progress::of(task, &trace.object_pose);
+        Self { object: object.name.into(), category: object.category, seed, success, trace }
+    }
 }
 
 /// Successes on one object.
@@ -137,7 +174,7 @@ pub fn rollout(
             record(&mut trace, &env, last, &baseline, fingers);
         }
     }
-    Ok(Rollout { object: object.name.into(), category: object.category, seed, success: env.success(), trace })
+    Ok(Rollout::finish(object, seed, env.success(), trace, task))
 }
 
 /// The scripted robot demonstrator in the same closed loop (the reference a
@@ -162,7 +199,7 @@ pub fn rollout_expert(task: Task, object: &ObjectSpec, seed: u64) -> Result<Roll
             record(&mut trace, &env, frame, &baseline, fingers);
         }
     }
-    Ok(Rollout { object: object.name.into(), category: object.category, seed, success: env.success(), trace })
+    Ok(Rollout::finish(object, seed, env.success(), trace, task))
 }
 
 /// The seed of rollout `i` on the `o`-th object of the task.

@@ -18,8 +18,8 @@
 use std::collections::VecDeque;
 
 use tactalign_data::preprocess::{Windows, window_frames};
+use tactalign_data::recording::Frame;
 use tactalign_data::recording::{Embodiment, SensorLayout};
-use tactalign_sim::env::Frame;
 
 use crate::encoder::Encoder;
 use crate::error::{ModelError, Result};
