@@ -121,7 +121,9 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     );
     assert!(printed.contains("reflowed on") && printed.contains("10 Euler steps of the teacher"), "{printed}");
     let config = std::fs::read_to_string(cwd.join("reflow/checkpoints/last/pretrained_model/config.json")).unwrap();
-    assert!(config.contains("\"reflow_of\": \"flow\""), "{config}");
+    // Recorded from the run directory, so the two runs can move together.
+    assert!(config.contains("\"reflow_of\": \"../flow\""), "{config}");
+    assert!(config.contains("\"../lat_human.safetensors\""), "{config}");
     ok(&["align", "--flow", "reflow", "--latents", "lat_human.safetensors", "--out", "reflowed.safetensors"], cwd);
 
     // The oracle coupling and its flow, the ceiling beside ours.

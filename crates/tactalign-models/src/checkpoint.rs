@@ -115,6 +115,12 @@ pub fn resolve_pretrained(path: &Path) -> Result<PathBuf> {
     }
 }
 
+/// The run directory of a `pretrained_model` directory (`RUN` of
+/// `RUN/checkpoints/<step>/pretrained_model`), from which the run records paths.
+pub fn run_of(pretrained: &Path) -> PathBuf {
+    pretrained.ancestors().nth(3).map_or_else(|| pretrained.to_path_buf(), Path::to_path_buf)
+}
+
 /// The weights of `model` as safetensors bytes, tensors named by module path.
 /// The header holds one metadata entry, so that the same weights give the same
 /// bytes (burn's default entries sit in a hash map of random order).

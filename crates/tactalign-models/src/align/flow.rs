@@ -39,7 +39,7 @@ use tactalign_data::preprocess::WindowIndex;
 
 use crate::checkpoint::{self, Artifacts, CONFIG_FILE, WEIGHTS_FILE};
 use crate::error::{ModelError, Result};
-use crate::fs::read_json;
+use crate::fs::{read_json, relative_to, resolve_recorded};
 use crate::fused::silu;
 use crate::latents::Latents;
 use crate::limits::{self, MAX_LAYERS, MAX_WIDTH};
@@ -317,13 +317,15 @@ pub fn paired_latents(
 pub struct FlowSpec {
     /// Latent dimension `d`.
     pub latent_dim: usize,
-    /// Inputs it was trained on, as given: human latents, robot latents, pairs
-    /// (for a reflow: the human latents it coupled, then its teacher's robot
-    /// latents and pairs).
+    /// Inputs it was trained on: human latents, robot latents, pairs (for a reflow:
+    /// the human latents it coupled, then its teacher's robot latents and pairs),
+    /// relative to the run directory ([`crate::fs::relative_to`]; an earlier build
+    /// recorded them as given). Provenance: nothing reads them back.
     pub inputs: [PathBuf; 3],
     /// Pairs trained on: pseudo-pairs, or for a reflow the couplings `(h, g(h))`.
     pub n_pairs: usize,
-    /// For a reflow: the flow whose coupling it was trained on, as given.
+    /// For a reflow: the flow whose coupling it was trained on, relative to the run
+    /// directory.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reflow_of: Option<PathBuf>,
     /// Network and training.
@@ -349,7 +351,7 @@ pub fn train_flow(
     let data = paired_latents(human, robot, pairs, &scaling, paths)?;
     let spec = FlowSpec {
         latent_dim: robot.dim,
-        inputs: paths.map(Path::to_path_buf),
+        inputs: paths.map(|p| relative_to(p, run)),
         n_pairs: data.len(),
         reflow_of: None,
         flow: cfg.clone(),
@@ -379,12 +381,14 @@ pub fn train_reflow(
     let r = teacher.integrate(&h, teacher.spec.flow.euler_steps, &bar);
     bar.finish_and_clear();
     let data = PairedLatents { dim: human.dim, h, r };
-    let [_, robot, pairs] = teacher.spec.inputs.clone();
+    // The teacher recorded its inputs from its own run directory.
+    let teacher_run = checkpoint::run_of(&checkpoint::resolve_pretrained(teacher_path)?);
+    let [_, robot, pairs] = teacher.spec.inputs.clone().map(|p| relative_to(&resolve_recorded(&p, &teacher_run), run));
     let spec = FlowSpec {
         latent_dim: human.dim,
-        inputs: [human_path.to_path_buf(), robot, pairs],
+        inputs: [relative_to(human_path, run), robot, pairs],
         n_pairs: data.len(),
-        reflow_of: Some(teacher_path.to_path_buf()),
+        reflow_of: Some(relative_to(teacher_path, run)),
         flow: cfg,
     };
     fit_flow(spec, teacher.scaling.clone(), &data, Some(teacher.field()), run, resume, device)
@@ -592,12 +596,17 @@ mod tests {
         let teacher = train_flow(&h, &r, &pairs, [path; 3], &cfg, &path.join("teacher"), false, &device).unwrap();
         // One step at a vanishing rate (weights move by 1e-30): the reflow is its teacher.
         let still = TrainConfig { steps: 1, lr: 1e-30, min_lr: 0.0, warmup_steps: 0, save_every: 1, ..cfg.train };
-        let copy = train_reflow(&teacher, [path; 2], &h, &still, &path.join("copy"), false, &device).unwrap();
+        let teacher_run = path.join("teacher");
+        let copy =
+            train_reflow(&teacher, [&teacher_run, path], &h, &still, &path.join("copy"), false, &device).unwrap();
         assert_eq!(copy.align_values(&h.values, 10), teacher.align_values(&h.values, 10));
-        assert_eq!(copy.spec.reflow_of.as_deref(), Some(path));
+        // Paths are recorded from the run directory: the teacher's inputs were `path`.
+        assert_eq!(copy.spec.reflow_of.as_deref(), Some(Path::new("../teacher")));
+        assert!(copy.spec.inputs.iter().all(|p| p == Path::new("..")), "{:?}", copy.spec.inputs);
         // Trained: one Euler step of the reflow lands nearer the teacher's
         // many-step result than one step of the teacher does.
-        let reflow = train_reflow(&teacher, [path; 2], &h, &cfg.train, &path.join("reflow"), false, &device).unwrap();
+        let reflow =
+            train_reflow(&teacher, [&teacher_run, path], &h, &cfg.train, &path.join("reflow"), false, &device).unwrap();
         let target = teacher.align_values(&h.values, 100);
         let error = |flow: &Flow| {
             let one = flow.align_values(&h.values, 1);

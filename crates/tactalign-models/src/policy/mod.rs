@@ -446,7 +446,7 @@ impl Policy {
         let policy = Self::init(spec, norm, device);
         let model = checkpoint::load_weights(policy.model, &dir.join(WEIGHTS_FILE))?;
         // RUN of RUN/checkpoints/<step>/pretrained_model.
-        let run = dir.ancestors().nth(3).map_or_else(|| dir.clone(), Path::to_path_buf);
+        let run = checkpoint::run_of(&dir);
         Ok(Self { model, run, ..policy })
     }
 
