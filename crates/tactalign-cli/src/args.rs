@@ -26,16 +26,18 @@ pub(crate) fn count(max: u64) -> clap::builder::RangedU64ValueParser<usize> {
 /// All four or none.
 #[derive(Debug, clap::Args)]
 pub(crate) struct ForceArgs {
-    /// The robot's force-labelled recording (the benchmark's `force_robot`).
+    /// The robot's force-labelled dataset (the benchmark's `force_robot`); the four
+    /// force flags go together, and without them there is no force probe.
     #[arg(long, requires_all = ["human_force", "robot_encoder", "human_encoder"])]
     pub(crate) robot_force: Option<PathBuf>,
-    /// The glove's force-labelled recording (the benchmark's `force_human`).
+    /// The glove's force-labelled dataset (the benchmark's `force_human`); with the
+    /// other three force flags.
     #[arg(long, requires_all = ["robot_force", "robot_encoder", "human_encoder"])]
     pub(crate) human_force: Option<PathBuf>,
-    /// The robot encoder that made the robot latents.
+    /// The robot encoder that made the robot latents; with the other three force flags.
     #[arg(long, requires_all = ["robot_force", "human_force", "human_encoder"])]
     pub(crate) robot_encoder: Option<PathBuf>,
-    /// The glove encoder that made the glove latents.
+    /// The glove encoder that made the glove latents; with the other three force flags.
     #[arg(long, requires_all = ["robot_force", "human_force", "robot_encoder"])]
     pub(crate) human_encoder: Option<PathBuf>,
 }
@@ -62,8 +64,9 @@ pub(crate) const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (commit ",
 pub(crate) struct Cli {
     #[command(subcommand)]
     pub(crate) command: Command,
-    /// Let a manifest (`--data DIR`) name datasets outside its directory: absolute
-    /// paths, `..` and links out are followed. Without it such a manifest is refused.
+    /// Let a manifest (`--data DIR`, `eval-policy --open-loop DIR`) name datasets
+    /// outside its directory: absolute paths, `..` and links out are followed.
+    /// Without it such a manifest is refused; commands that read no manifest ignore it.
     #[arg(long, global = true)]
     pub(crate) allow_outside_datasets: bool,
 }
@@ -97,7 +100,7 @@ pub(crate) enum Command {
         #[arg(long, overrides_with = "no_oracle")]
         oracle: bool,
         /// Leave the oracle flow out, also for the generated benchmark.
-        #[arg(long)]
+        #[arg(long, overrides_with = "oracle")]
         no_oracle: bool,
         /// The generated benchmark's glove, skin and fingertips (as `synth
         /// --hardware`).
@@ -108,9 +111,9 @@ pub(crate) enum Command {
         policies: bool,
         /// At most this many stages run side by side, each as its own process
         /// printing into `OUT/logs/` and starting once the stages it reads have
-        /// ended (1: one after another, in this process). Default: 2 on two or
-        /// more cores.
-        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        /// ended (1: one after another, in this process) [default: 2, or 1 on a
+        /// single core].
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=64))]
         jobs: Option<u64>,
     },
     /// Summarise a LeRobot v3.0 dataset: episodes, frames, features, tasks,
@@ -180,10 +183,11 @@ pub(crate) enum Command {
         #[arg(long)]
         embodiment: Embodiment,
         /// A benchmark directory (with `manifest.json`): its `play` and `alignment`
-        /// recordings of the embodiment are used.
+        /// recordings of the embodiment are used. This or `--dataset` is needed,
+        /// unless `--resume`.
         #[arg(long, conflicts_with = "dataset")]
         data: Option<PathBuf>,
-        /// Recordings to train on instead of `--data` (repeat the flag).
+        /// Datasets to train on instead of `--data` (repeat the flag).
         #[arg(long)]
         dataset: Vec<PathBuf>,
         #[command(flatten)]
@@ -220,9 +224,9 @@ pub(crate) enum Command {
         /// Report directory [default: `report` beside the encoder run].
         #[arg(long)]
         report: Option<PathBuf>,
-        /// Probe size: `tiny`, `default` or `paper`.
-        #[arg(long, default_value = "default")]
-        preset: Preset,
+        /// Probe size and schedule: `tiny`, `default` or `paper`.
+        #[arg(long, default_value = "default", alias = "preset")]
+        probe_preset: Preset,
         /// Seeded probe runs per input.
         #[arg(long, default_value_t = 5, value_parser = count(1_000))]
         seeds: usize,
@@ -341,8 +345,8 @@ pub(crate) enum Command {
         /// The force probe across embodiments (all four or none).
         #[command(flatten)]
         force: ForceArgs,
-        /// Force-probe schedule: `tiny`, `default` or `paper` (the paper's 100k steps
-        /// at lr 1e-4).
+        /// Probe size and schedule: `tiny`, `default` or `paper` (the paper's 100k
+        /// steps at lr 1e-4).
         #[arg(long, default_value = "default")]
         probe_preset: Preset,
         /// A flow trained on the oracle coupling (`pairs --oracle`): its figures
@@ -498,8 +502,10 @@ pub(crate) struct RunArgs {
     /// Seed of initialisation and of every step's randomness.
     #[arg(long, default_value_t = 0)]
     pub(crate) seed: u64,
-    /// Continue the run in `--out` from its last checkpoint, which holds its config
-    /// (and, for an encoder, its recordings); other flags are ignored.
+    /// Continue the run in `--out` from its last checkpoint (weights, optimizer,
+    /// step). `train-encoder` takes its config and recordings from the checkpoint and
+    /// ignores the other flags; `train-flow`, `reflow` and `train-policy` need the
+    /// flags the run was started with.
     #[arg(long)]
     pub(crate) resume: bool,
     /// `cpu` (burn's Flex backend) or `cuda` (needs a build with `--features tactalign-models/cuda`).

@@ -126,8 +126,8 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             let rollouts = policy::Rollouts { count: rollouts, seed, expert, categories, open_loop, temporal_ensemble };
             policy::eval_policy_command(w, &policy, &report, &rollouts, robot_encoder.as_deref(), device)
         }
-        Command::EvalEncoder { encoder, dataset, report, preset, seeds, device } => {
-            encoder::eval_encoder_command(w, &encoder, &dataset, report, preset, seeds, device)
+        Command::EvalEncoder { encoder, dataset, report, probe_preset, seeds, device } => {
+            encoder::eval_encoder_command(w, &encoder, &dataset, report, probe_preset, seeds, device)
         }
     }
 }

@@ -100,7 +100,17 @@ fn killed_run_resumes_to_the_same_weights_and_encodes() {
 
     // Does the latent carry touch: the report lands beside the run.
     ok(
-        &["eval-encoder", "--encoder", "full", "--dataset", "bench/force_robot", "--preset", "tiny", "--seeds", "1"],
+        &[
+            "eval-encoder",
+            "--encoder",
+            "full",
+            "--dataset",
+            "bench/force_robot",
+            "--probe-preset",
+            "tiny",
+            "--seeds",
+            "1",
+        ],
         cwd,
     );
     let report: serde_json::Value =

@@ -128,8 +128,17 @@ fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Resu
     for (e, encoder) in [Embodiment::Human, Embodiment::Robot].into_iter().zip(&encoders) {
         let name = e.to_string();
         if let Some(f) = find(manifest, data, Role::Force, e, None) {
-            let a =
-                ["eval-encoder", "--encoder", s(encoder), "--dataset", s(&f), "--preset", p, "--report", s(&report)];
+            let a = [
+                "eval-encoder",
+                "--encoder",
+                s(encoder),
+                "--dataset",
+                s(&f),
+                "--probe-preset",
+                p,
+                "--report",
+                s(&report),
+            ];
             list.push(stage(report.join(format!("encoder_{name}.json")), &a).reading(&[encoder]));
             force.extend([format!("--{name}-force"), s(&f).to_string()]);
             force.extend([format!("--{name}-encoder"), s(encoder).to_string()]);
