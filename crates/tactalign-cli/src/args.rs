@@ -152,6 +152,19 @@ pub(crate) enum Command {
         #[arg(long, default_value = "standard")]
         hardware: HardwareVariant,
     },
+    /// Write `DIR/manifest.json` for the LeRobot datasets directly inside DIR, for
+    /// `pipeline --data DIR`: each dataset's role from its name (`play_*`,
+    /// `alignment_*`, `force_*`, `cotrain_*`, as the benchmark names them), its
+    /// embodiment and counts from its metadata, a `cotrain` dataset's task from its one
+    /// task string. Datasets it cannot place are listed, to add by hand (the guide's
+    /// section 6 and `docs/manifest.schema.json`).
+    Init {
+        /// The directory holding the datasets.
+        dir: PathBuf,
+        /// Replace an existing `manifest.json`.
+        #[arg(long)]
+        overwrite: bool,
+    },
     /// Write a random but valid dataset (right shapes and ranges, no physics) to
     /// try the data layer and other tools on, then summarise it.
     Sample {

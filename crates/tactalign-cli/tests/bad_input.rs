@@ -28,9 +28,11 @@ fn text(out: &Output) -> String {
     format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr))
 }
 
-fn ok(args: &[&str], cwd: &Path) {
+/// Runs `args`, which must succeed; returns what it printed.
+fn ok(args: &[&str], cwd: &Path) -> String {
     let out = tactalign(args, cwd);
     assert!(out.status.success(), "tactalign {args:?}: {}", text(&out));
+    text(&out)
 }
 
 /// Runs `args`, which must fail cleanly (no panic, no abort) with an error that
@@ -369,4 +371,63 @@ fn a_pipeline_resumes_only_the_benchmark_it_asks_for() {
     resumed(&["--hardware", "skin_4x4", "--policies"], &["config.hardware is skin_4x4", "without --policies"]);
     // A lab's own data has no generated hardware to choose.
     refused(&["pipeline", "--data", "g", "--hardware", "firm_tips", "--out", "r"], cwd, &["--hardware", "--data"]);
+}
+
+#[test]
+fn alignment_recordings_without_object_poses_are_refused_before_any_stage() {
+    use tactalign_data::lerobot::{WriteOptions, read_dataset, write_dataset};
+    use tactalign_data::recording::{Dataset, FrameArray};
+    let dir = tempfile::tempdir().unwrap();
+    let cwd = dir.path();
+    copy_dir(&fixture().join("bench"), &cwd.join("np"));
+    // The glove's alignment recording as a lab without a pose tracker has it.
+    let path = cwd.join("np/alignment_human");
+    let recording = read_dataset(&path).unwrap();
+    let mut blind = Dataset::new(recording.spec().clone()).unwrap();
+    for episode in recording.episodes() {
+        let mut columns = episode.columns().clone();
+        let unknown = vec![f32::NAN; columns.object_pose.as_slice().len()];
+        columns.object_pose = FrameArray::new(6, unknown).unwrap();
+        blind.push(episode.meta().clone(), columns).unwrap();
+    }
+    write_dataset(&blind, &path, &WriteOptions { overwrite: true, ..WriteOptions::default() }).unwrap();
+    refused(
+        &["pipeline", "--data", "np", "--preset", "tiny", "--out", "run"],
+        cwd,
+        &["np/alignment_human", "observation.object_pose", "need them"],
+    );
+    assert!(!cwd.join("run/encoder_human").exists(), "a stage ran before the recording was refused");
+}
+
+#[test]
+fn init_writes_the_manifest_a_directory_of_datasets_needs() {
+    let dir = tempfile::tempdir().unwrap();
+    let cwd = dir.path();
+    let bench = fixture().join("bench");
+    std::fs::create_dir(cwd.join("lab")).unwrap();
+    for name in ["play_human", "play_robot", "alignment_human", "alignment_robot", "cotrain_pivoting_robot"] {
+        copy_dir(&bench.join(name), &cwd.join("lab").join(name));
+    }
+    // A dataset whose role its name does not tell, and a directory that is no dataset.
+    copy_dir(&bench.join("force_robot"), &cwd.join("lab/plate"));
+    std::fs::create_dir_all(cwd.join("lab/notes/meta")).unwrap();
+    std::fs::write(cwd.join("lab/notes/meta/info.json"), "{}").unwrap();
+    let printed = ok(&["init", "lab"], cwd);
+    assert!(printed.contains("left out plate: its role cannot be told"), "{printed}");
+    assert!(printed.contains("left out notes"), "{printed}");
+    let written: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(cwd.join("lab/manifest.json")).unwrap()).unwrap();
+    let original: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(bench.join("manifest.json")).unwrap()).unwrap();
+    let entries = written["datasets"].as_array().unwrap();
+    assert_eq!(entries.len(), 5, "{written}");
+    for entry in entries {
+        let same = original["datasets"].as_array().unwrap().iter().find(|d| d["path"] == entry["path"]).unwrap();
+        assert_eq!(entry, same, "the benchmark's own entry");
+    }
+    // A lab's manifest carries no generator facts.
+    assert!(written.get("seed").is_none() && written.get("config").is_none(), "{written}");
+    refused(&["init", "lab"], cwd, &["lab/manifest.json", "--overwrite"]);
+    ok(&["init", "lab", "--overwrite"], cwd);
+    refused(&["init", "lab/notes"], cwd, &["no tactalign dataset", "lab/notes"]);
 }

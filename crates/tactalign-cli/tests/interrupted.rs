@@ -47,7 +47,7 @@ fn kill_after(mut child: Child, ready: impl Fn() -> bool, delay: Duration) {
 /// The benchmark in `dir` is whole: its manifest reads (which checks every
 /// dataset's counts against it); returns its seed.
 fn whole(dir: &Path) -> u64 {
-    Manifest::read(dir).unwrap_or_else(|e| panic!("not a whole benchmark: {e}")).seed
+    Manifest::read(dir).unwrap_or_else(|e| panic!("not a whole benchmark: {e}")).seed.unwrap_or_default()
 }
 
 #[test]
@@ -66,7 +66,7 @@ fn a_killed_synth_leaves_the_old_benchmark_or_the_new_one() {
         let delay = Duration::from_secs_f64(rng.random_range(0.0..1.1) * run_s);
         kill_after(spawn(&args, cwd), || true, delay);
         let seed = match Manifest::read(&bench) {
-            Ok(m) => m.seed,
+            Ok(m) => m.seed.unwrap_or_default(),
             // Killed while the new benchmark moved into place: the same command finishes it.
             Err(e) => {
                 assert!(e.to_string().contains("run it again to finish"), "{e}");

@@ -31,6 +31,9 @@ pub enum Role {
 }
 
 impl Role {
+    /// Every role.
+    pub const ALL: [Role; 4] = [Role::Play, Role::Alignment, Role::Cotrain, Role::Force];
+
     /// The name in `manifest.json` and in the benchmark's directory names.
     pub fn name(self) -> &'static str {
         match self {
@@ -55,14 +58,17 @@ pub struct ManifestEntry {
     pub role: Role,
     /// Who recorded it.
     pub embodiment: Embodiment,
-    /// The task, for `cotrain`; null otherwise.
+    /// The task, for `cotrain`; null or left out otherwise.
+    #[serde(default)]
     pub task: Option<String>,
     /// Dataset directory, relative to the manifest.
     pub path: String,
-    /// Episodes.
-    pub episodes: usize,
-    /// Frames.
-    pub frames: usize,
+    /// Episodes, if given (checked against the dataset's `meta/info.json`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub episodes: Option<usize>,
+    /// Frames, if given (checked likewise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frames: Option<usize>,
 }
 
 /// How often a demonstrator succeeded on one object.
@@ -88,11 +94,11 @@ pub struct Manifest {
     /// Manifest format version ([`MANIFEST_FORMAT`]).
     pub format_version: u32,
     /// The generator's preset name, or `custom`.
-    #[serde(default)]
-    pub preset: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
     /// The generator's seed.
-    #[serde(default)]
-    pub seed: u64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
     /// The generator's settings (`tactalign_sim::synth::SynthConfig`, which reads
     /// them back), opaque here.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -100,7 +106,7 @@ pub struct Manifest {
     /// Every dataset.
     pub datasets: Vec<ManifestEntry>,
     /// Demonstrator success per task, object and embodiment (failed ones are dropped).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub demonstrator_success: Vec<DemoSuccess>,
 }
 
@@ -177,13 +183,126 @@ impl Manifest {
                 return Err(bad(format!("{field}.task: a cotrain dataset needs its task")));
             }
             let info = crate::lerobot::read_info(&full)?;
-            if (info.total_episodes, info.total_frames) != (d.episodes, d.frames) {
-                return Err(bad(format!(
-                    "{field} ({}) lists {} episodes and {} frames; its meta/info.json declares {} and {}",
-                    d.path, d.episodes, d.frames, info.total_episodes, info.total_frames
-                )));
+            for (what, listed, declared) in
+                [("episodes", d.episodes, info.total_episodes), ("frames", d.frames, info.total_frames)]
+            {
+                if let Some(listed) = listed.filter(|&n| n != declared) {
+                    return Err(bad(format!(
+                        "{field}.{what} ({}) lists {listed} {what}; its meta/info.json declares {declared}",
+                        d.path
+                    )));
+                }
             }
         }
         Ok(manifest)
+    }
+}
+
+/// What [`discover`] found in a directory: a manifest of the datasets whose role it
+/// could tell, and every other dataset with why it was left out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Discovered {
+    /// The manifest to write.
+    pub manifest: Manifest,
+    /// Datasets left out: directory name and why.
+    pub left_out: Vec<(String, String)>,
+}
+
+/// A manifest for the LeRobot datasets directly inside `dir` (`tactalign init`): each
+/// subdirectory with a `meta/info.json` that carries tactalign's block, its role told
+/// by its name as the benchmark names them (`play_*`, `alignment_*`, `force_*`,
+/// `cotrain_*`; a `cotrain` dataset's task is its one task string), its embodiment by
+/// its metadata, its counts by `meta/info.json`. A dataset whose role or task cannot be
+/// told, or that is not a tactalign dataset, is left out with the reason.
+pub fn discover(dir: &Path) -> Result<Discovered> {
+    let io = |source| DataError::Io { action: "listing", source, path: dir.to_path_buf() };
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .map_err(io)?
+        .filter_map(|entry| entry.ok())
+        .filter(|entry| entry.path().join(crate::lerobot::schema::INFO_PATH).is_file())
+        .filter_map(|entry| entry.file_name().into_string().ok())
+        .collect();
+    names.sort();
+    let (mut datasets, mut left_out) = (Vec::new(), Vec::new());
+    for name in names {
+        let path = dir.join(&name);
+        let info = match crate::lerobot::read_info(&path) {
+            Ok(info) => info,
+            Err(e) => {
+                left_out.push((name, e.to_string()));
+                continue;
+            }
+        };
+        let Some(block) = &info.tactalign else {
+            left_out.push((name, "not a tactalign dataset (no `tactalign` block in meta/info.json)".into()));
+            continue;
+        };
+        let role = Role::ALL.into_iter().find(|r| name.starts_with(&format!("{}_", r.name())) || name == r.name());
+        let Some(role) = role else {
+            left_out.push((name, "its role cannot be told from its name; add it by hand".into()));
+            continue;
+        };
+        let task = if role == Role::Cotrain {
+            match crate::lerobot::read_task_names(&path)?.as_slice() {
+                [one] => Some(one.clone()),
+                tasks => {
+                    left_out.push((name, format!("a cotrain dataset holds one task; this one has {}", tasks.len())));
+                    continue;
+                }
+            }
+        } else {
+            None
+        };
+        datasets.push(ManifestEntry {
+            role,
+            embodiment: block.embodiment,
+            task,
+            path: name,
+            episodes: Some(info.total_episodes),
+            frames: Some(info.total_frames),
+        });
+    }
+    let manifest = Manifest {
+        format_version: MANIFEST_FORMAT as u32,
+        preset: None,
+        seed: None,
+        config: None,
+        datasets,
+        demonstrator_success: Vec::new(),
+    };
+    Ok(Discovered { manifest, left_out })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `docs/manifest.schema.json` names the roles, embodiments and entry fields this
+    /// module reads (CI validates the benchmark's and `init`'s manifests against it).
+    #[test]
+    fn the_schema_file_matches_the_types() {
+        let schema: serde_json::Value =
+            serde_json::from_str(include_str!("../../../docs/manifest.schema.json")).unwrap_or_default();
+        let dataset = &schema["$defs"]["dataset"];
+        let roles: Vec<&str> = Role::ALL.iter().map(|r| r.name()).collect();
+        assert_eq!(dataset["properties"]["role"]["enum"], serde_json::json!(roles));
+        let embodiments: Vec<String> = Embodiment::ALL.iter().map(ToString::to_string).collect();
+        assert_eq!(schema["$defs"]["embodiment"]["enum"], serde_json::json!(embodiments));
+        let entry = ManifestEntry {
+            role: Role::Cotrain,
+            embodiment: Embodiment::Robot,
+            task: Some("pour".into()),
+            path: "cotrain_pour_robot".into(),
+            episodes: Some(1),
+            frames: Some(2),
+        };
+        let written = serde_json::to_value(&entry).unwrap_or_default();
+        let mut fields: Vec<&String> = written.as_object().map(|o| o.keys().collect()).unwrap_or_default();
+        let mut described: Vec<&String> =
+            dataset["properties"].as_object().map(|o| o.keys().collect()).unwrap_or_default();
+        fields.sort();
+        described.sort();
+        assert_eq!(fields, described);
+        assert_eq!(schema["properties"]["format_version"]["const"], serde_json::json!(MANIFEST_FORMAT));
     }
 }

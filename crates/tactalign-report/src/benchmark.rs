@@ -268,10 +268,12 @@ pub fn benchmark_report(out: &Path, manifest: &Manifest) -> Result<BenchmarkRepo
 }
 
 fn markdown(r: &BenchmarkReport, m: &Manifest) -> String {
-    let mut s = format!("# Benchmark report (preset `{}`, seed {})\n\n## Datasets\n\n", m.preset, m.seed);
+    let (preset, seed) = (m.preset.as_deref().unwrap_or("unknown"), m.seed.map_or("unknown".into(), |s| s.to_string()));
+    let mut s = format!("# Benchmark report (preset `{preset}`, seed {seed})\n\n## Datasets\n\n");
     s += "| dataset | role | episodes | frames |\n|---|---|---:|---:|\n";
     for d in &m.datasets {
-        s += &format!("| `{}` | {} | {} | {} |\n", d.path, d.role, d.episodes, d.frames);
+        let count = |n: Option<usize>| n.map_or_else(String::new, |n| n.to_string());
+        s += &format!("| `{}` | {} | {} | {} |\n", d.path, d.role, count(d.episodes), count(d.frames));
     }
     s += "\n## Demonstrator success (failures are dropped)\n\n| task | object | embodiment | kept / attempts |\n|---|---|---|---:|\n";
     for d in &m.demonstrator_success {

@@ -396,8 +396,8 @@ fn generate(
                 embodiment,
                 task: task.map(|t| t.name().into()),
                 path: name,
-                episodes: dataset.episodes().len(),
-                frames: dataset.num_frames(),
+                episodes: Some(dataset.episodes().len()),
+                frames: Some(dataset.num_frames()),
             });
             Ok(())
         };
@@ -495,8 +495,8 @@ fn generate(
 
     let manifest = Manifest {
         format_version: MANIFEST_FORMAT as u32,
-        preset: preset.into(),
-        seed,
+        preset: Some(preset.into()),
+        seed: Some(seed),
         config: Some(
             serde_json::to_value(cfg)
                 .map_err(|e| SynthError::Manifest { reason: format!("config: {e}"), path: out.join(MANIFEST) })?,

@@ -120,7 +120,7 @@ fn tiny_benchmark_is_deterministic_and_loads() {
     for entry in &manifest.datasets {
         let ds = read_dataset(&a.join(&entry.path)).unwrap();
         assert_eq!(ds.spec().embodiment, entry.embodiment);
-        assert_eq!(ds.num_frames(), entry.frames);
+        assert_eq!(Some(ds.num_frames()), entry.frames);
         assert_eq!(ds.spec().fps, entry.embodiment.default_fps());
         if entry.role == Role::Alignment {
             assert!(ds.episodes().iter().all(|e| e.object_pose_known()));

@@ -1,16 +1,18 @@
-//! The data commands: `info`, `synth`, `sample`.
+//! The data commands: `info`, `synth`, `init`, `sample`.
 
 use std::io::Write;
 use std::path::Path;
 
 use anyhow::Context;
 use tactalign_data::lerobot::{WriteOptions, read_dataset, write_dataset};
-use tactalign_data::manifest::MANIFEST;
+use tactalign_data::manifest::{MANIFEST, discover};
 use tactalign_data::preprocess::SignalConfig;
 use tactalign_data::recording::Embodiment;
 use tactalign_data::sample::sample_dataset;
 use tactalign_data::summary::summarize;
 use tactalign_sim::synth::{Preset, SynthConfig, synth};
+
+use crate::commands::read_manifest;
 
 /// `tactalign info`: what a dataset holds, as text or JSON.
 pub(crate) fn print_summary(w: &mut impl Write, dir: &Path, json: bool) -> anyhow::Result<()> {
@@ -25,6 +27,35 @@ pub(crate) fn print_summary(w: &mut impl Write, dir: &Path, json: bool) -> anyho
 }
 
 /// `tactalign synth`: the benchmark, its manifest and `report/benchmark.{json,md}`.
+/// `tactalign init`: writes the manifest [`discover`] finds for `dir`, then reads it
+/// back through every check a stage makes.
+pub(crate) fn init_command(w: &mut impl Write, dir: &Path, overwrite: bool) -> anyhow::Result<()> {
+    let path = dir.join(MANIFEST);
+    anyhow::ensure!(
+        !path.exists() || overwrite,
+        "{}: a manifest is there; pass --overwrite to replace it",
+        path.display()
+    );
+    let found = discover(dir)?;
+    for (name, why) in &found.left_out {
+        writeln!(w, "left out {name}: {why}")?;
+    }
+    anyhow::ensure!(
+        !found.manifest.datasets.is_empty(),
+        "{}: no tactalign dataset whose role its name tells (play_*, alignment_*, force_*, cotrain_*) is inside; \
+         write the manifest by hand (docs/manifest.schema.json)",
+        dir.display()
+    );
+    tactalign_data::files::write_json(&path, &found.manifest)?;
+    let manifest = read_manifest(dir)?;
+    writeln!(w, "wrote {} with {} datasets", path.display(), manifest.datasets.len())?;
+    for d in &manifest.datasets {
+        let task = d.task.as_deref().map(|t| format!(" ({t})")).unwrap_or_default();
+        writeln!(w, "  {:<28} {:<9} {}{task}", d.path, d.role, d.embodiment)?;
+    }
+    Ok(())
+}
+
 pub(crate) fn synth_command(
     w: &mut impl Write,
     cfg: &SynthConfig,
@@ -52,7 +83,13 @@ pub(crate) fn synth_command(
     let secs = started.elapsed().as_secs_f64();
     writeln!(w, "wrote {} datasets to {} in {secs:.1} s", manifest.datasets.len(), out.display())?;
     for d in &manifest.datasets {
-        writeln!(w, "  {:<28} {:>5} episodes {:>9} frames", d.path, d.episodes, d.frames)?;
+        writeln!(
+            w,
+            "  {:<28} {:>5} episodes {:>9} frames",
+            d.path,
+            d.episodes.unwrap_or_default(),
+            d.frames.unwrap_or_default()
+        )?;
     }
     writeln!(w, "demonstrator success (failed demonstrations are dropped)")?;
     for s in &manifest.demonstrator_success {

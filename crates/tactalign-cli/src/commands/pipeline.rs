@@ -30,7 +30,7 @@ use anyhow::Context;
 use clap::Parser;
 use tactalign_data::lock::OutputLock;
 use tactalign_data::manifest::{MANIFEST, Manifest, Role};
-use tactalign_data::recording::Embodiment;
+use tactalign_data::recording::{Embodiment, POSE_DIM};
 use tactalign_data::task::Task;
 use tactalign_sim::hardware::HardwareVariant;
 use tactalign_sim::synth::{Preset, SynthConfig};
@@ -108,6 +108,25 @@ fn find(manifest: &Manifest, dir: &Path, role: Role, embodiment: Embodiment, tas
         .iter()
         .find(|d| d.role == role && d.embodiment == embodiment && d.task.as_deref() == task)
         .map(|d| dir.join(&d.path))
+}
+
+/// Pseudo-pairs match hand–object motion: an alignment recording without a
+/// transition of known object pose (two consecutive frames) is refused before the
+/// first stage runs, not after encoding.
+fn poses_known(dataset: &Path) -> anyhow::Result<()> {
+    let recording = tactalign_data::lerobot::read_dataset(dataset)?;
+    let known = |e: &tactalign_data::recording::Episode| {
+        let poses = e.columns().object_pose.as_slice();
+        let finite: Vec<bool> = poses.chunks(POSE_DIM).map(|p| p.iter().all(|v| v.is_finite())).collect();
+        finite.windows(2).any(|w| w[0] && w[1])
+    };
+    anyhow::ensure!(
+        recording.episodes().iter().any(known),
+        "{}: field `observation.object_pose`: no two consecutive frames of this alignment recording have an object \
+         pose (NaN where unknown); pseudo-pairs are formed from the object's motion and need them (guide, section 6)",
+        dataset.display()
+    );
+    Ok(())
 }
 
 /// The stages after the benchmark exists (they read its manifest), in an order
@@ -205,18 +224,18 @@ fn stages(args: &PipelineArgs, data: &Path, manifest: &Manifest) -> anyhow::Resu
 /// asks for: its preset, seed and hardware (so a resumed run never mixes two).
 fn generated_as_asked(args: &PipelineArgs, manifest: &Manifest) -> anyhow::Result<()> {
     let hardware = SynthConfig::of(manifest, &args.out)?.map(|c| c.hardware);
-    let found = (manifest.preset.as_str(), manifest.seed, hardware);
-    let asked = (args.preset.name(), args.seed, Some(args.hardware));
+    let found = (manifest.preset.as_deref(), manifest.seed, hardware);
+    let asked = (Some(args.preset.name()), Some(args.seed), Some(args.hardware));
     anyhow::ensure!(
         found == asked,
         "{}: the benchmark there has preset {:?}, seed {} and hardware {}, not the {:?}, {} and {} asked for; \
          pass those, or use another --out",
         args.out.join(MANIFEST).display(),
-        found.0,
-        found.1,
+        found.0.unwrap_or("unknown"),
+        found.1.map_or("unknown".into(), |s| s.to_string()),
         hardware.map_or("unknown", HardwareVariant::name),
-        asked.0,
-        asked.1,
+        args.preset.name(),
+        args.seed,
         args.hardware
     );
     Ok(())
@@ -462,6 +481,11 @@ pub fn pipeline_command(w: &mut impl Write, args: &PipelineArgs) -> anyhow::Resu
         generated_as_asked(args, &manifest)?;
     }
     let stages = stages(args, &data, &manifest)?;
+    for e in Embodiment::ALL {
+        if let Some(alignment) = find(&manifest, &data, Role::Alignment, e, None) {
+            poses_known(&alignment)?;
+        }
+    }
     let logs = args.out.join("logs");
     let mut jobs = Vec::new();
     for (number, st) in (1..).zip(&stages) {
@@ -505,8 +529,8 @@ mod tests {
             embodiment,
             task: task.map(Into::into),
             path: format!("{role}_{embodiment}"),
-            episodes: 1,
-            frames: 1,
+            episodes: None,
+            frames: None,
         };
         let mut datasets = Vec::new();
         for e in [Embodiment::Human, Embodiment::Robot] {
@@ -520,8 +544,8 @@ mod tests {
         datasets.push(entry(Role::Cotrain, Embodiment::Human, Some("light_bulb")));
         let manifest = Manifest {
             format_version: 1,
-            preset: "tiny".into(),
-            seed: 0,
+            preset: Some("tiny".into()),
+            seed: Some(0),
             config: None,
             datasets,
             demonstrator_success: Vec::new(),

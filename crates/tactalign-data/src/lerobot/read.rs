@@ -306,6 +306,12 @@ fn strings(batch: &RecordBatch, name: &str, path: &Path) -> Result<Vec<String>> 
     })
 }
 
+/// The task strings of the dataset in `dir` (`meta/tasks.parquet`, checked against
+/// `meta/info.json`'s `total_tasks`), by `task_index`.
+pub fn read_task_names(dir: &Path) -> Result<Vec<String>> {
+    read_tasks(dir, read_info(dir)?.total_tasks)
+}
+
 /// Reads `meta/tasks.parquet`: task strings by `task_index`. The task string is the
 /// `task` column or, as pandas writes a DataFrame indexed by task, `__index_level_0__`.
 fn read_tasks(dir: &Path, max_rows: usize) -> Result<Vec<String>> {
