@@ -5,17 +5,13 @@ use std::path::Path;
 
 use anyhow::Context;
 use tactalign_data::lerobot::read_dataset;
-use tactalign_data::pairs::{PairConfig, Pairs};
-use tactalign_models::align::LatentMap;
-use tactalign_models::align::baseline::BaselineMaps;
+use tactalign_data::pairs::PairConfig;
 use tactalign_models::align::flow::{Flow, FlowConfig, train_flow, train_reflow};
 use tactalign_models::align::pairs::{load_pairs, oracle_recordings, pair_recordings, save_pairs};
 use tactalign_models::encoder::Encoder;
 use tactalign_models::eval::alignment::{
-    AlignmentReport, Baselines, ForceSet, Oracle, OracleForce, Subsamples, euler_steps_sweep, evaluate_alignment,
-    force_transfer,
+    AlignmentMeasured, AlignmentReport, Baselines, ForceProbe, ForceSet, Subsamples, measure_alignment,
 };
-use tactalign_models::eval::embedding::Method;
 use tactalign_models::eval::encoder::EncoderEvalConfig;
 use tactalign_models::probe::ProbeConfig;
 use tactalign_models::{Backend, device};
@@ -155,73 +151,33 @@ pub(crate) fn eval_alignment_command(
     let oracle = oracle_flow.map(load_flow).transpose()?;
     let (h, r) = (read_latents(human)?, read_latents(robot)?);
     let pairs = load_pairs(pairs_path).with_context(|| format!("cannot read pairs {}", pairs_path.display()))?;
-    let steps = model.spec.flow.euler_steps;
-    let mut sweep: Vec<usize> = [1, 2, 4, 8, 16].into_iter().filter(|&k| k < steps).collect();
-    sweep.push(steps);
-    // The maps that use no pairs, fitted on the same latents as the flow.
-    let baselines = BaselineMaps::fit(&h.values, &r.values, h.dim)
-        .with_context(|| format!("cannot fit the baselines on {} and {}", human.display(), robot.display()))?;
-    // Our flow and the oracle's side by side (each on every core as well).
-    let (ours, oracle_result) = rayon::join(
-        || -> anyhow::Result<_> {
-            let (mut result, embedded) = evaluate_alignment(&h, &r, &pairs, &model, Some(&baselines), protocol)?;
-            result.euler_steps = euler_steps_sweep(&model, &h, &r, &result, &sweep)?;
-            Ok((result, embedded))
-        },
-        // Only its latent-space figures are reported: the cheap, repeatable 2-D embedding.
-        || {
-            let protocol = Subsamples { embedding: Method::Pca, ..protocol };
-            oracle.as_ref().map(|o| evaluate_alignment(&h, &r, &Pairs::default(), o, None, protocol))
-        },
-    );
-    let (mut result, embedded) = ours?;
-    if let (Some(o), Some(o_result)) = (&oracle, oracle_result) {
-        let (o_result, _) = o_result?;
-        result.oracle = Some(Oracle {
-            n_pairs: o.spec.n_pairs,
-            emd_after: o_result.emd_after,
-            emd_gap_closed: o_result.emd_gap_closed,
-            force_l1: None,
+    // The force probe's inputs: the encoders and force-labelled recordings of both sides.
+    let load =
+        |path: &Path| Encoder::load(path, &dev).with_context(|| format!("cannot load the encoder {}", path.display()));
+    let read = |path: &Path| read_dataset(path).with_context(|| format!("cannot read dataset {}", path.display()));
+    let force = force
+        .map(|(paths @ [robot_force, human_force, robot_encoder, human_encoder], preset)| -> anyhow::Result<_> {
+            let encoders = [load(robot_encoder)?, load(human_encoder)?];
+            Ok((encoders, [read(robot_force)?, read(human_force)?], paths, preset))
+        })
+        .transpose()?;
+    let work = report.join("force_probes");
+    let probe =
+        force.as_ref().map(|([robot, human], [robot_data, human_data], [robot_path, human_path, ..], preset)| {
+            ForceProbe {
+                robot: ForceSet { encoder: robot, dataset: robot_data, path: robot_path },
+                human: ForceSet { encoder: human, dataset: human_data, path: human_path },
+                config: EncoderEvalConfig {
+                    probe: ProbeConfig::preset(*preset),
+                    seeds: protocol.seeds,
+                    test_share: 0.2,
+                },
+                work: &work,
+            }
         });
-    }
-    let force = match force {
-        Some(([robot_force, human_force, robot_encoder, human_encoder], probe_preset)) => {
-            let load = |path: &Path| {
-                Encoder::load(path, &dev).with_context(|| format!("cannot load the encoder {}", path.display()))
-            };
-            let read =
-                |path: &Path| read_dataset(path).with_context(|| format!("cannot read dataset {}", path.display()));
-            let (robot_model, human_model) = (load(robot_encoder)?, load(human_encoder)?);
-            let (robot_data, human_data) = (read(robot_force)?, read(human_force)?);
-            let sets = [
-                ForceSet { encoder: &robot_model, dataset: &robot_data, path: robot_force },
-                ForceSet { encoder: &human_model, dataset: &human_data, path: human_force },
-            ];
-            let cfg =
-                EncoderEvalConfig { probe: ProbeConfig::preset(probe_preset), seeds: protocol.seeds, test_share: 0.2 };
-            // The oracle's flow (if any), then the baselines, through the same probes.
-            let mut also: Vec<&dyn LatentMap> = oracle.iter().map(|o| o as &dyn LatentMap).collect();
-            also.extend(baselines.all().map(|b| b as &dyn LatentMap));
-            let measured = force_transfer(&sets[0], &sets[1], &model, &also, &cfg, &report.join("force_probes"))?;
-            result.force_l1 = Some(measured.l1);
-            let mut errors = measured.also.into_iter();
-            if let Some(o) = result.oracle.as_mut() {
-                o.force_l1 = errors.next().map(|h2r_aligned| OracleForce { h2r_aligned });
-            }
-            if let Some(b) = result.baselines.as_mut() {
-                b.all_mut().into_iter().zip(errors).for_each(|(figures, error)| figures.force_l1 = Some(error));
-            }
-            Some(measured.latents)
-        }
-        None => None,
-    };
-    result.mark_ties();
-    // The first subsample of glove latents along the flow, at t = 0, 1/4, .. 1.
-    let at: Vec<usize> = (0..=4).map(|k| k * steps / 4).collect();
-    let subsample: Vec<f32> =
-        embedded.human_rows.iter().flat_map(|&i| h.row(i).unwrap_or_default().iter().copied()).collect();
-    let path: Vec<(f32, Vec<f32>)> =
-        at.iter().map(|&k| k as f32 / steps as f32).zip(model.align_path(&subsample, steps, &at)).collect();
+    let measured = measure_alignment(&h, &r, &pairs, &model, oracle.as_ref(), protocol, probe.as_ref())
+        .with_context(|| format!("cannot evaluate the flow {}", flow.display()))?;
+    let AlignmentMeasured { report: result, embedded, force, path } = measured;
     let plots = AlignmentPlots { embedded: &embedded, path: &path, force: force.as_ref() };
     let md = tactalign_report::alignment::alignment_report(report, &result, &plots)?;
     print_alignment(w, &result)?;

@@ -596,6 +596,100 @@ pub fn force_transfer(
     Ok(ForceTransfer { l1: report, also: others, latents })
 }
 
+/// The force probe across embodiments of [`measure_alignment`]: both force-labelled
+/// recordings with their encoders, the probe's config, and where its probes train.
+pub struct ForceProbe<'a> {
+    /// The robot's recording and encoder (the probe trains on it).
+    pub robot: ForceSet<'a>,
+    /// The glove's recording and encoder (H->R is measured on it).
+    pub human: ForceSet<'a>,
+    /// Probe size, seeds and the robot's held-out share.
+    pub config: EncoderEvalConfig,
+    /// Where the probes train (replaced if present).
+    pub work: &'a Path,
+}
+
+/// What `eval-alignment` reports and plots.
+#[derive(Debug, Clone)]
+pub struct AlignmentMeasured {
+    /// The report (`report/alignment.json`).
+    pub report: AlignmentReport,
+    /// The first subsample's 2-D embedding.
+    pub embedded: Embedded,
+    /// The force probe's latents, where it ran.
+    pub force: Option<ForceLatents>,
+    /// The first subsample's glove latents along the flow at t = 0, 1/4, .., 1:
+    /// `(t, (n, d) values)`.
+    pub path: Vec<(f32, Vec<f32>)>,
+}
+
+/// Everything `eval-alignment` measures of `flow` on the alignment latents: the
+/// figures of [`evaluate_alignment`] with the no-pair baselines fitted on the same
+/// latents, the latent EMD against Euler steps (1, 2, 4, 8, 16 and the flow's own),
+/// the `oracle` flow's latent figures beside it (on the cheap, repeatable PCA
+/// embedding), the force probe through the flow, the oracle and the baselines, the
+/// ties marked ([`AlignmentReport::mark_ties`]), and the glove latents along the flow.
+pub fn measure_alignment(
+    human: &Latents,
+    robot: &Latents,
+    pairs: &Pairs,
+    flow: &Flow,
+    oracle: Option<&Flow>,
+    protocol: Subsamples,
+    force: Option<&ForceProbe<'_>>,
+) -> Result<AlignmentMeasured> {
+    let steps = flow.spec.flow.euler_steps;
+    let mut sweep: Vec<usize> = [1, 2, 4, 8, 16].into_iter().filter(|&k| k < steps).collect();
+    sweep.push(steps);
+    let baselines = BaselineMaps::fit(&human.values, &robot.values, human.dim)?;
+    // Our flow and the oracle's side by side (each on every core as well).
+    let (ours, oracle_figures) = rayon::join(
+        || -> Result<_> {
+            let (mut report, embedded) = evaluate_alignment(human, robot, pairs, flow, Some(&baselines), protocol)?;
+            report.euler_steps = euler_steps_sweep(flow, human, robot, &report, &sweep)?;
+            Ok((report, embedded))
+        },
+        || {
+            let protocol = Subsamples { embedding: Method::Pca, ..protocol };
+            oracle.map(|o| evaluate_alignment(human, robot, &Pairs::default(), o, None, protocol))
+        },
+    );
+    let (mut report, embedded) = ours?;
+    if let (Some(o), Some(figures)) = (oracle, oracle_figures) {
+        let (figures, _) = figures?;
+        report.oracle = Some(Oracle {
+            n_pairs: o.spec.n_pairs,
+            emd_after: figures.emd_after,
+            emd_gap_closed: figures.emd_gap_closed,
+            force_l1: None,
+        });
+    }
+    let force = match force {
+        Some(probe) => {
+            // The oracle's flow (if any), then the baselines, through the same probes.
+            let mut also: Vec<&dyn LatentMap> = oracle.iter().map(|&o| o as &dyn LatentMap).collect();
+            also.extend(baselines.all().map(|b| b as &dyn LatentMap));
+            let measured = force_transfer(&probe.robot, &probe.human, flow, &also, &probe.config, probe.work)?;
+            report.force_l1 = Some(measured.l1);
+            let mut errors = measured.also.into_iter();
+            if let Some(o) = report.oracle.as_mut() {
+                o.force_l1 = errors.next().map(|h2r_aligned| OracleForce { h2r_aligned });
+            }
+            if let Some(b) = report.baselines.as_mut() {
+                b.all_mut().into_iter().zip(errors).for_each(|(figures, error)| figures.force_l1 = Some(error));
+            }
+            Some(measured.latents)
+        }
+        None => None,
+    };
+    report.mark_ties();
+    let at: Vec<usize> = (0..=4).map(|k| k * steps / 4).collect();
+    let subsample: Vec<f32> =
+        embedded.human_rows.iter().flat_map(|&i| human.row(i).unwrap_or_default().iter().copied()).collect();
+    let path = at.iter().map(|&k| k as f32 / steps as f32).zip(flow.align_path(&subsample, steps, &at)).collect();
+    Ok(AlignmentMeasured { report, embedded, force, path })
+}
+
 /// One pairing config of the sensitivity tables (paper App., "Balancing Term"
 /// and "Further Clarification of Pseudo-Pair Construction"): the pairs it gives
 /// and the alignment of a flow trained on them.
