@@ -24,7 +24,7 @@ use tactalign_sim::synth::Preset;
 
 use tactalign_models::device;
 
-use crate::args::RunArgs;
+use crate::args::{RunArgs, count};
 use crate::commands::align::train_flow_command;
 use crate::commands::read_latents;
 
@@ -59,13 +59,13 @@ pub struct SensitivityArgs {
     #[arg(long, default_value = "default")]
     preset: Preset,
     /// Override the preset's optimizer steps for every flow.
-    #[arg(long)]
+    #[arg(long, value_parser = count(tactalign_models::limits::MAX_STEPS as u64))]
     steps: Option<usize>,
     /// Points per side in each EMD subsample.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = count(10_000))]
     samples: usize,
     /// Seeded subsamples averaged.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = count(1_000))]
     seeds: usize,
     /// The 2-D embedding of the 2-D reduction: `umap` (as the paper) or `pca`.
     #[arg(long, default_value_t = Method::Umap)]
