@@ -30,7 +30,7 @@ use anyhow::Context;
 use clap::Parser;
 use tactalign_data::lock::OutputLock;
 use tactalign_data::manifest::{MANIFEST, Manifest, Role};
-use tactalign_data::recording::{Embodiment, POSE_DIM};
+use tactalign_data::recording::Embodiment;
 use tactalign_data::task::Task;
 use tactalign_sim::hardware::HardwareVariant;
 use tactalign_sim::synth::{Preset, SynthConfig};
@@ -115,13 +115,8 @@ fn find(manifest: &Manifest, dir: &Path, role: Role, embodiment: Embodiment, tas
 /// first stage runs, not after encoding.
 fn poses_known(dataset: &Path) -> anyhow::Result<()> {
     let recording = tactalign_data::lerobot::read_dataset(dataset)?;
-    let known = |e: &tactalign_data::recording::Episode| {
-        let poses = e.columns().object_pose.as_slice();
-        let finite: Vec<bool> = poses.chunks(POSE_DIM).map(|p| p.iter().all(|v| v.is_finite())).collect();
-        finite.windows(2).any(|w| w[0] && w[1])
-    };
     anyhow::ensure!(
-        recording.episodes().iter().any(known),
+        recording.episodes().iter().any(tactalign_data::recording::Episode::has_pose_transition),
         "{}: field `observation.object_pose`: no two consecutive frames of this alignment recording have an object \
          pose (NaN where unknown); pseudo-pairs are formed from the object's motion and need them (guide, section 6)",
         dataset.display()

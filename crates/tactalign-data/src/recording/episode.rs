@@ -259,6 +259,13 @@ impl Episode {
     pub fn object_pose_known(&self) -> bool {
         self.columns.object_pose.as_slice().iter().all(|v| v.is_finite())
     }
+
+    /// True when the object pose is known on two consecutive frames somewhere: where
+    /// a transition for pseudo-pairs can be formed ([`crate::pairs::transitions`]).
+    pub fn has_pose_transition(&self) -> bool {
+        let known: Vec<bool> = self.columns.object_pose.rows().map(|p| p.iter().all(|v| v.is_finite())).collect();
+        known.windows(2).any(|w| w[0] && w[1])
+    }
 }
 
 fn shape(field: &str, reason: String) -> DataError {
