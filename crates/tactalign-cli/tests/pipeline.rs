@@ -505,6 +505,10 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
         let out = tactalign(&["view", "--policy", "policy_proprio", "--rollout", "haweek", "--out", "x.rrd"], cwd);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success() && err.contains("not an object of pivoting") && err.contains(seen), "{err}");
+    } else {
+        let out = tactalign(&["view", "--dataset", "bench/cotrain_pivoting_human", "--out", "x.rrd"], cwd);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains("--features view") && !cwd.join("x.rrd").exists(), "{err}");
     }
     // Object poses are unknown in the lid-closing demonstrations of the default benchmark.
     let out = tactalign(
