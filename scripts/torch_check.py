@@ -79,7 +79,7 @@ actions have `C * A` action columns and are added to the hand's current state).
 The runner takes raw 100 fps frames: it subtracts the session baseline from the
 skin and clamps it, keeps the last 0.1 s of skin frames (repeating the oldest at the
 episode's start) and the raw, unsmoothed fingertip positions and wrist rotation
-(training read Savitzky-Golay smoothed ones), and every `100 / control_hz` frames
+(training read Savitzky-Golay smoothed ones), and every `robot_fps / control_hz` frames
 takes the next action from its queue, running the encoder and the policy when the
 queue is empty and queueing the chunk's first `actions_per_chunk` actions.
 """
@@ -103,16 +103,7 @@ from torch import nn
 
 TOLERANCE = 1e-5
 PRETRAINED = Path("checkpoints/last/pretrained_model")
-# Task: control rate (Hz), actions executed per chunk, whether actions carry the wrist (task.rs).
-TASKS = {
-    "pivoting": (10, 4, True),
-    "insertion": (10, 2, True),
-    "lid_closing": (10, 8, True),
-    "light_bulb": (30, 12, False),
-}
 FINGERS = ["thumb", "index", "middle", "ring"]
-# The runner's frame rate, `Embodiment::Robot.default_fps()`.
-ROBOT_FPS = 100
 # What the runner reads of `SensorLayout::skin()`, its sensor for a policy trained
 # without robot demonstrations (`robot_sensor` null: the light bulb): fingertips,
 # taxels per fingertip, clamp.
@@ -641,9 +632,18 @@ class TorchPolicy:
         normalised = self.net(p, t)[0].numpy().astype(np.float32)
         chunk = self.action.unapply(normalised.reshape(-1)).reshape(normalised.shape)
         if self.spec["policy"]["relative_actions"]:
-            has_wrist = TASKS[self.spec["task"]][2]
+            has_wrist = self.spec["task"]["action"] == "index_and_wrist"
             chunk = np.stack([to_absolute(has_wrist, current, a) for a in chunk])
         return chunk
+
+
+def action_fingers(task: dict) -> list[str]:
+    """`ActionSpace::fingers` of a config's `task.action` (task.rs): the fingertips
+    whose positions the actions command."""
+    action = task["action"]
+    if action == "index_and_wrist":
+        return ["index"]
+    return action["fingertips"] if isinstance(action, dict) else []
 
 
 def hand_state(has_wrist: bool, fingertip_pos: np.ndarray, slots: list[int], wrist: np.ndarray) -> np.ndarray:
@@ -664,12 +664,14 @@ class Runner:
         self.policy, self.encoder, self.baseline = policy, encoder, baseline
         self.clamp = np.float32(clamp)
         self.per_finger = taxels * 3
-        self.control_hz, self.execute, self.has_wrist = TASKS[spec["task"]]
+        task, fps = spec["task"], spec["robot_fps"]
+        self.control_hz, self.execute = task["control_hz"], task["actions_per_chunk"]
+        self.has_wrist = task["action"] == "index_and_wrist"
         self.slots = [fingers.index(f) for f in spec["fingers"]]
-        self.action_slots = [fingers.index(f) for f in (["index"] if self.has_wrist else FINGERS)]
-        self.stride = max(round_half_away(ROBOT_FPS / self.control_hz), 1)
+        self.action_slots = [fingers.index(f) for f in action_fingers(task)]
+        self.stride = max(round_half_away(fps / self.control_hz), 1)
         self.history = spec["policy"]["history"]
-        self.window = window_frames(ROBOT_FPS)
+        self.window = window_frames(fps)
         self.skin: deque[np.ndarray] = deque(maxlen=self.window)
         self.proprio: deque[np.ndarray] = deque(maxlen=(self.history - 1) * self.stride + 1)
         self.current = np.zeros(0, dtype=np.float32)
@@ -856,7 +858,7 @@ def main() -> None:
             latents[task] = check_flow(checks, binary, run / "flow", glove,
                                        check / f"{task}_human_aligned.safetensors", dtype)
         for policy_run in train_policies(binary, run, latents, work / "policies"):
-            task = read_json(pretrained(policy_run) / "config.json")["task"]
+            task = read_json(pretrained(policy_run) / "config.json")["task"]["name"]
             # The light bulb has no robot demonstrations: it replays a pivoting recording.
             dataset = cotrain.get(("robot", task), cotrain["robot", "pivoting"])
             check_policy(checks, binary, policy_run, dataset, check / f"replay_{policy_run.name}.json", dtype)

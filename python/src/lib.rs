@@ -289,8 +289,8 @@ impl PyPolicy {
 
     /// The task it was trained for.
     #[getter]
-    fn task(&self) -> &'static str {
-        self.inner.spec.task.name()
+    fn task(&self) -> String {
+        self.inner.spec.task.name.clone()
     }
 
     /// One name per action dimension.
@@ -302,7 +302,13 @@ impl PyPolicy {
     /// Rate `PolicyRunner.next_action` is called at, Hz.
     #[getter]
     fn control_hz(&self) -> u32 {
-        self.inner.spec.task.control_hz()
+        self.inner.spec.task.control_hz
+    }
+
+    /// Rate `PolicyRunner.observe` is called at: the robot's frames per second.
+    #[getter]
+    fn robot_fps(&self) -> u32 {
+        self.inner.spec.robot_fps
     }
 
     /// Whether it reads tactile latents (then `PolicyRunner` needs the robot encoder).

@@ -83,6 +83,9 @@ class Policy:
     def control_hz(self) -> int:
         """Rate `PolicyRunner.next_action` is called at, Hz."""
     @property
+    def robot_fps(self) -> int:
+        """Rate `PolicyRunner.observe` is called at: the robot's frames per second."""
+    @property
     def uses_tactile(self) -> bool: ...
     @property
     def robot_encoder(self) -> str | None:

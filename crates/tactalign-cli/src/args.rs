@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 
 use clap::{Parser, Subcommand};
 use tactalign_data::recording::{Embodiment, Finger, ObjectCategory};
-use tactalign_data::task::Task;
 use tactalign_models::Backend;
 use tactalign_models::eval::embedding::Method;
 use tactalign_models::policy::{PolicyConfig, Variant};
@@ -438,8 +437,10 @@ pub(crate) enum Command {
         /// `REPORT/open_loop.{json,md}`.
         #[arg(long, requires = "data")]
         open_loop: bool,
-        /// A benchmark directory (with `manifest.json`) for `--open-loop`.
-        #[arg(long, requires = "open_loop")]
+        /// A data directory (with `manifest.json`) whose robot co-training
+        /// recordings `--open-loop` replays; also measures policies of tasks the
+        /// benchmark cannot roll out (a lab's), open loop, without `--open-loop`.
+        #[arg(long)]
         data: Option<PathBuf>,
         /// Temporal ensembling with this weight decay (ACT's 0.01): the policy runs
         /// at every control step and averages the overlapping chunks' predictions
@@ -493,13 +494,6 @@ pub(crate) fn parse_finger(s: &str) -> Result<Finger, String> {
     })
 }
 
-pub(crate) fn parse_task(s: &str) -> Result<Task, String> {
-    Task::from_name(s).ok_or_else(|| {
-        let names: Vec<_> = Task::ALL.iter().map(|t| t.name()).collect();
-        format!("unknown task {s:?}, expected one of {}", names.join(", "))
-    })
-}
-
 /// What every training command takes.
 #[derive(Debug, clap::Args)]
 pub(crate) struct RunArgs {
@@ -540,12 +534,15 @@ impl RunArgs {
 /// What `tactalign train-policy` was asked to do.
 #[derive(Debug, clap::Args)]
 pub(crate) struct TrainPolicyArgs {
-    /// A benchmark directory (with `manifest.json`): its `cotrain` recordings of the task.
+    /// A data directory (with `manifest.json`): its `cotrain` recordings of the task.
     #[arg(long)]
     pub(crate) data: PathBuf,
-    /// `pivoting`, `insertion`, `lid_closing` or `light_bulb`.
-    #[arg(long, value_parser = parse_task)]
-    pub(crate) task: Task,
+    /// The task, as `--data`'s manifest names its `cotrain` recordings: `pivoting`,
+    /// `insertion`, `lid_closing`, `light_bulb` or a lab's own (its action space
+    /// is the recordings' `action` names; its control rate and actions per chunk are
+    /// the manifest's).
+    #[arg(long)]
+    pub(crate) task: String,
     /// `robot_only`, `no_tactile`, `no_alignment` or `full`.
     #[arg(long)]
     pub(crate) variant: Variant,

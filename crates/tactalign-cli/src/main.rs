@@ -104,8 +104,8 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
             temporal_ensemble,
             device,
         } => {
-            let open_loop = data.filter(|_| open_loop);
-            let rollouts = policy::Rollouts { count: rollouts, seed, expert, categories, open_loop, temporal_ensemble };
+            let rollouts =
+                policy::Rollouts { count: rollouts, seed, expert, categories, open_loop, data, temporal_ensemble };
             policy::eval_policy_command(w, &policy, &report, &rollouts, robot_encoder.as_deref(), device)
         }
         Command::EvalEncoder { encoder, dataset, report, probe_preset, seeds, device } => {

@@ -325,13 +325,13 @@ fn a_manifest_is_contained_and_checked_before_any_stage_runs() {
         &|m| m["datasets"][robot_play]["path"] = "linked".into(),
         &["\"linked\" leads out of the manifest's directory", "--allow-outside-datasets"],
     );
-    // A co-training task no policy stage can use stops the pipeline before its first stage.
+    // A co-training task its dataset has no episode of stops the pipeline before its first stage.
     let cotrain = original["datasets"].as_array().unwrap().iter().position(|d| d["role"] == "cotrain").unwrap();
     let mut manifest = original.clone();
     manifest["datasets"][cotrain]["task"] = "pour".into();
     std::fs::write(&path, manifest.to_string()).unwrap();
     let pipeline = ["pipeline", "--data", "m", "--preset", "tiny", "--policies", "--out", "run"];
-    refused(&pipeline, cwd, &[&format!("datasets[{cotrain}].task \"pour\""), "without --policies"]);
+    refused(&pipeline, cwd, &[&format!("datasets[{cotrain}].task \"pour\""), "has no episode of it, only of"]);
     assert!(!cwd.join("run/encoder_human").exists(), "a stage ran before the task was refused");
     std::fs::write(&path, original.to_string()).unwrap();
     // What a message quotes from the command line or a file cannot drive the terminal.

@@ -343,7 +343,28 @@ fn the_tiny_benchmark_recorded_by_a_lab_imports_and_runs_through_the_pipeline() 
             }
         }
     }
+    // A lab's own task: the robot's pivoting demonstrations renamed `pour`, with their
+    // actions named as joint targets, an action space the benchmark does not know.
+    let robot = read_dataset(&cwd.join("bench/cotrain_pivoting_robot")).unwrap();
+    let mut spec = robot.spec().clone();
+    spec.action_names = (0..spec.action_names.len()).map(|j| format!("arm.joint{j}")).collect();
+    let mut pour = Dataset::new(spec).unwrap();
+    for e in robot.episodes() {
+        let meta = tactalign_data::recording::EpisodeMeta { task: "pour".into(), ..e.meta().clone() };
+        pour.push(meta, e.columns().clone()).unwrap();
+    }
+    write_as_a_lab_would(&pour, &cwd.join("raw/cotrain_pour_robot"));
+    let mapping = examples().join("allegro_xela.toml");
+    let import = ["import", "raw/cotrain_pour_robot", "--mapping", mapping.to_str().unwrap()];
+    ok(&[&import[..], &["--episodes", "raw/cotrain_pour_robot.csv", "--out", "lab/cotrain_pour_robot"]].concat(), cwd);
     ok(&["init", "lab"], cwd);
+    // Its control rate and actions per chunk come from the manifest.
+    let manifest_path = cwd.join("lab/manifest.json");
+    let mut manifest: serde_json::Value = serde_json::from_str(&fs::read_to_string(&manifest_path).unwrap()).unwrap();
+    let entry = manifest["datasets"].as_array_mut().unwrap().iter_mut().find(|d| d["task"] == "pour").unwrap();
+    entry["control_hz"] = 20.into();
+    entry["actions_per_chunk"] = 5.into();
+    fs::write(&manifest_path, manifest.to_string()).unwrap();
     let info = ok(&["info", "lab/alignment_robot"], cwd);
     assert!(info.contains("episodes"), "{info}");
     ok(&["pipeline", "--data", "lab", "--preset", "tiny", "--out", "run", "--jobs", "1"], cwd);
@@ -353,6 +374,37 @@ fn the_tiny_benchmark_recorded_by_a_lab_imports_and_runs_through_the_pipeline() 
     for file in ["encoder_human.json", "encoder_robot.json", "latents_2d.png"] {
         assert!(cwd.join("run/report").join(file).is_file(), "{file}");
     }
+
+    // The lab's task trains, replays at its own rate and is measured open loop.
+    let train = ["train-policy", "--data", "lab", "--task", "pour", "--variant", "robot_only", "--proprio-only"];
+    ok(&[&train[..], &["--preset", "tiny", "--out", "pour"]].concat(), cwd);
+    let config = fs::read_to_string(cwd.join("pour/checkpoints/last/pretrained_model/config.json")).unwrap();
+    let config: serde_json::Value = serde_json::from_str(&config).unwrap();
+    let task = json!({ "name": "pour", "control_hz": 20, "actions_per_chunk": 5, "action": "other" });
+    assert_eq!(config["task"], task);
+    refused(
+        &[&train[..], &["--relative-actions", "--preset", "tiny", "--out", "pour_rel"]].concat(),
+        cwd,
+        &["policy.relative_actions", "no relative form"],
+    );
+    let replay = ["replay", "--policy", "pour", "--dataset", "lab/cotrain_pour_robot", "--out", "pour.json"];
+    ok(&replay, cwd);
+    let replayed: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(cwd.join("pour.json")).unwrap()).unwrap();
+    assert_eq!((&replayed["control_hz"], &replayed["frames_per_step"]), (&json!(20), &json!(5)));
+    refused(
+        &["eval-policy", "--policy", "pour", "--report", "rollouts"],
+        cwd,
+        &["task = pour", "closed-loop rollouts exist for the benchmark's tasks only", "--open-loop --data"],
+    );
+    let said = ok(&["eval-policy", "--policy", "pour", "--data", "lab", "--report", "open"], cwd);
+    assert!(said.contains("open-loop action error on lab instead"), "{said}");
+    let open: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(cwd.join("open/open_loop.json")).unwrap()).unwrap();
+    let errors = &open["pour"]["policy"];
+    assert_eq!((open["pour"]["task"].as_str(), open["pour"]["executed"].as_u64()), (Some("pour"), Some(5)));
+    assert!(errors["position_mm"].as_array().unwrap().is_empty(), "{errors}");
+    assert!(errors["distance"].as_array().unwrap().iter().all(|d| d.as_f64().is_some_and(f64::is_finite)), "{errors}");
 }
 
 #[test]

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{DataError, Result};
 use crate::recording::Embodiment;
+use crate::task::{ActionSpace, DEFAULT_ACTIONS_PER_CHUNK, DEFAULT_CONTROL_HZ, Task, TaskSpec};
 
 /// Present in a data directory while a writer replaces its datasets and manifest (the
 /// benchmark generator's commit marker); [`Manifest::read`] refuses the directory
@@ -69,6 +70,14 @@ pub struct ManifestEntry {
     /// Frames, if given (checked likewise).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub frames: Option<usize>,
+    /// For `cotrain`: the task's policy control rate, Hz, if given [default: the
+    /// benchmark task's, or [`DEFAULT_CONTROL_HZ`]]; the same in every dataset of the task.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control_hz: Option<u32>,
+    /// For `cotrain`: actions executed from each predicted chunk, if given [default:
+    /// the benchmark task's, or [`DEFAULT_ACTIONS_PER_CHUNK`]]; likewise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actions_per_chunk: Option<usize>,
 }
 
 /// How often a demonstrator succeeded on one object.
@@ -133,7 +142,8 @@ pub const MANIFEST_FORMAT: u64 = 1;
 impl Manifest {
     /// Reads and checks `dir/manifest.json` before any stage uses it: that no writer
     /// is part-way through replacing the directory's datasets ([`REPLACING`]); the
-    /// format version; known roles (a `cotrain` dataset with its task); every dataset path
+    /// format version; known roles (a `cotrain` dataset with its task, one of its
+    /// episodes' tasks, and its timing [`ManifestEntry::control_hz`]); every dataset path
     /// relative and inside `dir` (no `..`, no absolute path, no link out of it), the
     /// dataset there, and its episode and frame counts those its `meta/info.json`
     /// declares.
@@ -182,7 +192,17 @@ impl Manifest {
             if d.role == Role::Cotrain && d.task.is_none() {
                 return Err(bad(format!("{field}.task: a cotrain dataset needs its task")));
             }
+            check_timing(&manifest.datasets, i).map_err(|reason| bad(format!("{field}.{reason}")))?;
             let info = crate::lerobot::read_info(&full)?;
+            if let (Role::Cotrain, Some(task)) = (d.role, &d.task) {
+                let tasks = crate::lerobot::read_task_names(&full)?;
+                if !tasks.contains(task) {
+                    return Err(bad(format!(
+                        "{field}.task {task:?}: {} has no episode of it, only of {tasks:?}",
+                        d.path
+                    )));
+                }
+            }
             for (what, listed, declared) in
                 [("episodes", d.episodes, info.total_episodes), ("frames", d.frames, info.total_frames)]
             {
@@ -196,6 +216,57 @@ impl Manifest {
         }
         Ok(manifest)
     }
+
+    /// The spec of `task`, whose actions are named `action_names` (its datasets'
+    /// `action` names): the benchmark task's if it is one, otherwise the control rate
+    /// and chunk execution its `cotrain` datasets set, with the defaults for what they
+    /// leave out, and the action space the names describe.
+    pub fn task_spec(&self, task: &str, action_names: &[String]) -> TaskSpec {
+        let benchmark = Task::from_name(task);
+        if let Some(t) = benchmark.filter(|t| t.action_names() == action_names) {
+            return t.spec();
+        }
+        let entries = self.datasets.iter().filter(|d| d.role == Role::Cotrain && d.task.as_deref() == Some(task));
+        let (hz, execute) =
+            entries.fold((None, None), |(hz, execute), d| (hz.or(d.control_hz), execute.or(d.actions_per_chunk)));
+        TaskSpec {
+            name: task.to_string(),
+            control_hz: hz.or(benchmark.map(Task::control_hz)).unwrap_or(DEFAULT_CONTROL_HZ),
+            actions_per_chunk: execute.or(benchmark.map(Task::actions_per_chunk)).unwrap_or(DEFAULT_ACTIONS_PER_CHUNK),
+            action: ActionSpace::of(action_names),
+        }
+    }
+}
+
+/// Checks dataset `i`'s `control_hz` and `actions_per_chunk`: given only for a
+/// `cotrain` dataset, positive, a benchmark task's own (its simulator runs at them),
+/// and the same as in the task's other datasets. The error names the field.
+fn check_timing(datasets: &[ManifestEntry], i: usize) -> std::result::Result<(), String> {
+    let timing = |e: &ManifestEntry| [e.control_hz.map(|v| v as usize), e.actions_per_chunk];
+    let d = &datasets[i];
+    let own = d.task.as_deref().and_then(Task::from_name).map(|t| [t.control_hz() as usize, t.actions_per_chunk()]);
+    for (k, field) in ["control_hz", "actions_per_chunk"].into_iter().enumerate() {
+        let Some(value) = timing(d)[k] else { continue };
+        if d.role != Role::Cotrain {
+            return Err(format!("{field}: only a cotrain dataset's task has one"));
+        }
+        if value == 0 {
+            return Err(format!("{field}: must be at least 1"));
+        }
+        if let Some(own) = own.map(|own| own[k]).filter(|&own| own != value) {
+            return Err(format!(
+                "{field} {value}: {} is a benchmark task, whose {field} is {own}; give your task another name",
+                d.task.as_deref().unwrap_or_default()
+            ));
+        }
+        let same_task = datasets[..i].iter().enumerate().filter(|(_, e)| e.role == Role::Cotrain && e.task == d.task);
+        for (j, e) in same_task {
+            if let Some(theirs) = timing(e)[k].filter(|&theirs| theirs != value) {
+                return Err(format!("{field} {value}: datasets[{j}], of the same task, gives {theirs}"));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// What [`discover`] found in a directory: a manifest of the datasets whose role it
@@ -260,6 +331,8 @@ pub fn discover(dir: &Path) -> Result<Discovered> {
             path: name,
             episodes: Some(info.total_episodes),
             frames: Some(info.total_frames),
+            control_hz: None,
+            actions_per_chunk: None,
         });
     }
     let manifest = Manifest {
@@ -295,6 +368,8 @@ mod tests {
             path: "cotrain_pour_robot".into(),
             episodes: Some(1),
             frames: Some(2),
+            control_hz: Some(30),
+            actions_per_chunk: Some(5),
         };
         let written = serde_json::to_value(&entry).unwrap_or_default();
         let mut fields: Vec<&String> = written.as_object().map(|o| o.keys().collect()).unwrap_or_default();
@@ -304,5 +379,55 @@ mod tests {
         described.sort();
         assert_eq!(fields, described);
         assert_eq!(schema["properties"]["format_version"]["const"], serde_json::json!(MANIFEST_FORMAT));
+    }
+
+    fn cotrain(task: &str, control_hz: Option<u32>, actions_per_chunk: Option<usize>) -> ManifestEntry {
+        ManifestEntry {
+            role: Role::Cotrain,
+            embodiment: Embodiment::Robot,
+            task: Some(task.into()),
+            path: format!("cotrain_{task}_robot"),
+            episodes: None,
+            frames: None,
+            control_hz,
+            actions_per_chunk,
+        }
+    }
+
+    #[test]
+    fn a_task_takes_its_timing_from_the_manifest_and_a_benchmark_task_keeps_its_own() {
+        let joints: Vec<String> = (0..7).map(|j| format!("joint.{j}")).collect();
+        let manifest = Manifest {
+            format_version: 1,
+            preset: None,
+            seed: None,
+            config: None,
+            datasets: vec![cotrain("pour", Some(15), None), cotrain("pour", None, None), cotrain("wipe", None, None)],
+            demonstrator_success: Vec::new(),
+        };
+        let pour = manifest.task_spec("pour", &joints);
+        assert_eq!(
+            (pour.control_hz, pour.actions_per_chunk, &pour.action),
+            (15, DEFAULT_ACTIONS_PER_CHUNK, &ActionSpace::Other)
+        );
+        assert_eq!(manifest.task_spec("wipe", &joints).control_hz, DEFAULT_CONTROL_HZ);
+        let insertion = Task::Insertion;
+        assert_eq!(manifest.task_spec("insertion", &insertion.action_names()), insertion.spec());
+        // Another action space under a benchmark name is not the benchmark task.
+        assert_eq!(manifest.task_spec("insertion", &joints).benchmark(), None);
+
+        let fails = |datasets: &[ManifestEntry], says: &str| {
+            let err = check_timing(datasets, datasets.len() - 1).err().unwrap_or_default();
+            assert!(err.contains(says), "{err}");
+        };
+        fails(
+            &[cotrain("pour", Some(15), None), cotrain("pour", Some(30), None)],
+            "datasets[0], of the same task, gives 15",
+        );
+        fails(&[cotrain("pour", None, Some(0))], "actions_per_chunk: must be at least 1");
+        fails(&[cotrain("insertion", Some(30), None)], "insertion is a benchmark task, whose control_hz is 10");
+        let play = ManifestEntry { role: Role::Play, task: None, ..cotrain("pour", Some(10), None) };
+        fails(&[play], "control_hz: only a cotrain dataset's task has one");
+        assert_eq!(check_timing(&[cotrain("insertion", Some(10), Some(2)), cotrain("pour", None, None)], 1), Ok(()));
     }
 }

@@ -1,5 +1,6 @@
-//! The four benchmark tasks: their names on disk, control rates, chunk execution and
-//! action spaces, the vocabulary every stage shares.
+//! Tasks: a [`TaskSpec`] is what a policy needs to know of any task (its name on disk,
+//! control rate, chunk execution and action space); [`Task`] names the four benchmark
+//! tasks, the ones the simulator can roll out, with their specs:
 //!
 //! | task | action (robot base frame) | control | executed per chunk |
 //! |---|---|---|---|
@@ -9,6 +10,8 @@
 //! | light bulb | four fingertip positions (12) | 30 Hz | 12 |
 
 use serde::{Deserialize, Serialize};
+
+use crate::recording::Finger;
 
 /// A benchmark task.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -73,6 +76,16 @@ impl Task {
         self != Task::LightBulb
     }
 
+    /// Its [`TaskSpec`].
+    pub fn spec(self) -> TaskSpec {
+        TaskSpec {
+            name: self.name().to_string(),
+            control_hz: self.control_hz(),
+            actions_per_chunk: self.actions_per_chunk(),
+            action: ActionSpace::of(&self.action_names()),
+        }
+    }
+
     /// Names of the action dimensions.
     pub fn action_names(self) -> Vec<String> {
         match self {
@@ -93,9 +106,139 @@ impl std::fmt::Display for Task {
     }
 }
 
+/// Control rate of a task that is not the benchmark's, unless its manifest says
+/// (the paper's, for pivoting, insertion and lid closing), Hz.
+pub const DEFAULT_CONTROL_HZ: u32 = 10;
+
+/// Actions executed per predicted chunk for a task that is not the benchmark's,
+/// unless its manifest says (a quarter of the chunk of 32, as lid closing).
+pub const DEFAULT_ACTIONS_PER_CHUNK: usize = 8;
+
+/// What any task is to a policy: its name (the episodes' `task`), its control rate,
+/// how many actions of each predicted chunk are executed, and what its actions
+/// command. The benchmark's come from [`Task::spec`]; a lab's from its manifest and
+/// its datasets' action names (`Manifest::task_spec`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSpec {
+    /// The name on disk, the LeRobot task string.
+    pub name: String,
+    /// Policy control rate, Hz.
+    pub control_hz: u32,
+    /// Actions executed from each predicted chunk.
+    pub actions_per_chunk: usize,
+    /// What the actions command.
+    pub action: ActionSpace,
+}
+
+impl TaskSpec {
+    /// The benchmark task this is, if it is one (by name and spec): the tasks
+    /// closed-loop rollouts exist for.
+    pub fn benchmark(&self) -> Option<Task> {
+        Task::from_name(&self.name).filter(|t| t.spec() == *self)
+    }
+
+    /// Whether the action and the policy's proprioception carry the wrist.
+    pub fn has_wrist(&self) -> bool {
+        self.action.has_wrist()
+    }
+}
+
+impl std::fmt::Display for TaskSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name)
+    }
+}
+
+/// What a task's actions command (robot base frame), as their names say (SPEC 1.6).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionSpace {
+    /// The index fingertip's position (m) and the wrist's rotation vector (rad), `[6]`:
+    /// `index.pos.{x,y,z}`, `wrist.rotvec.{x,y,z}` (pivoting, insertion, lid closing).
+    IndexAndWrist,
+    /// These fingertips' positions (m) in order, `[F * 3]`: `<finger>.pos.{x,y,z}`
+    /// (the light bulb's four).
+    Fingertips(Vec<Finger>),
+    /// Anything else (joint targets, a gripper...): learned and commanded as recorded,
+    /// as absolute targets only.
+    Other,
+}
+
+impl ActionSpace {
+    /// The space that action dimensions named `names` span.
+    pub fn of(names: &[String]) -> ActionSpace {
+        let position = |f: Finger| ["x", "y", "z"].map(|a| format!("{f}.pos.{a}"));
+        let wrist = ["x", "y", "z"].map(|a| format!("wrist.rotvec.{a}"));
+        if names.len() == 6 && names[..3] == position(Finger::Index) && names[3..] == wrist {
+            return ActionSpace::IndexAndWrist;
+        }
+        let fingers: Vec<Finger> =
+            names.chunks(3).map_while(|axes| Finger::ALL.into_iter().find(|&f| axes == position(f))).collect();
+        let distinct = fingers.iter().enumerate().all(|(i, f)| !fingers[..i].contains(f));
+        if !names.is_empty() && fingers.len() * 3 == names.len() && distinct {
+            ActionSpace::Fingertips(fingers)
+        } else {
+            ActionSpace::Other
+        }
+    }
+
+    /// Whether the actions carry the wrist rotation.
+    pub fn has_wrist(&self) -> bool {
+        *self == ActionSpace::IndexAndWrist
+    }
+
+    /// The fingertips whose positions the actions command, in action order (none
+    /// for [`ActionSpace::Other`]).
+    pub fn fingers(&self) -> &[Finger] {
+        match self {
+            ActionSpace::IndexAndWrist => &[Finger::Index],
+            ActionSpace::Fingertips(fingers) => fingers,
+            ActionSpace::Other => &[],
+        }
+    }
+
+    /// Whether actions can be predicted relative to where the hand is (positions and
+    /// the wrist, not [`ActionSpace::Other`]).
+    pub fn allows_relative(&self) -> bool {
+        *self != ActionSpace::Other
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn action_spaces_are_read_from_the_names() {
+        assert_eq!(Task::Pivoting.spec().action, ActionSpace::IndexAndWrist);
+        assert_eq!(Task::LightBulb.spec().action, ActionSpace::Fingertips(Finger::ALL.to_vec()));
+        let names = |n: &[&str]| n.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(
+            ActionSpace::of(&names(&["middle.pos.x", "middle.pos.y", "middle.pos.z"])),
+            ActionSpace::Fingertips(vec![Finger::Middle])
+        );
+        for other in [
+            &["joint.0", "joint.1"][..],
+            &["index.pos.x", "index.pos.y"],
+            &["index.pos.x", "index.pos.y", "index.pos.z", "index.pos.x", "index.pos.y", "index.pos.z"],
+            &["index.pos.x", "index.pos.y", "index.pos.z", "gripper"],
+            &[],
+        ] {
+            assert_eq!(ActionSpace::of(&names(other)), ActionSpace::Other, "{other:?}");
+        }
+        assert!(!ActionSpace::Other.allows_relative() && ActionSpace::Other.fingers().is_empty());
+    }
+
+    #[test]
+    fn only_a_benchmark_task_with_its_own_spec_is_the_benchmark_task() {
+        for task in Task::ALL {
+            assert_eq!(task.spec().benchmark(), Some(task));
+        }
+        let faster = TaskSpec { control_hz: 20, ..Task::Insertion.spec() };
+        let pour = TaskSpec { name: "pour".into(), ..Task::Insertion.spec() };
+        assert_eq!((faster.benchmark(), pour.benchmark()), (None, None));
+    }
 
     #[test]
     fn names_parse_back_and_match_the_serde_names() {

@@ -54,7 +54,7 @@ fn main() {
     let d = robot_encoder.latent_dim();
     let action = task.action_names();
     let spec = PolicySpec {
-        task,
+        task: task.spec(),
         variant: Variant::Full,
         action_names: action.clone(),
         // Four fingertips (lid closing's inputs; pivoting reads the index alone).
@@ -65,6 +65,7 @@ fn main() {
         human_pace: 1.0,
         robot_encoder: None,
         robot_sensor: Some(skin),
+        robot_fps: Embodiment::Robot.default_fps(),
         inputs: Vec::new(),
         samples: Default::default(),
         policy: PolicyConfig::preset(Preset::Default),

@@ -390,9 +390,10 @@ fn step_cells(errors: &StepErrors, steps: &[usize]) -> String {
         .iter()
         .map(|&j| {
             let p = errors.position_mm.get(j).copied().unwrap_or(f64::NAN);
-            match errors.rotation_rad.get(j) {
-                Some(r) => format!("{p:.2} mm / {r:.3} rad"),
-                None => format!("{p:.2} mm"),
+            match (errors.distance.get(j), errors.rotation_rad.get(j)) {
+                (Some(d), _) => format!("{d:.4}"),
+                (None, Some(r)) => format!("{p:.2} mm / {r:.3} rad"),
+                (None, None) => format!("{p:.2} mm"),
             }
         })
         .collect::<Vec<_>>()
@@ -409,7 +410,8 @@ pub fn open_loop_report(dir: &Path, results: &[(String, OpenLoop)]) -> Result<Pa
     let mut s = String::from(
         "# Open-loop action error\n\nRecorded robot demonstrations replayed through each policy: at every \
          control period, the predicted chunk against the actions the demonstrator took next, per chunk step \
-         (position of the commanded fingertip in mm, wrist rotation in rad), beside holding still (the \
+         (position of the commanded fingertip in mm, wrist rotation in rad; for actions that are not \
+         positions, the distance between the action vectors in their own units), beside holding still (the \
          demonstrator's own motion over those steps). In contact: control periods where some fingertip \
          touches.\n",
     );

@@ -398,6 +398,8 @@ fn generate(
                 path: name,
                 episodes: Some(dataset.episodes().len()),
                 frames: Some(dataset.num_frames()),
+                control_hz: None,
+                actions_per_chunk: None,
             });
             Ok(())
         };

@@ -240,31 +240,25 @@ fn generated_as_asked(args: &PipelineArgs, manifest: &Manifest) -> anyhow::Resul
 /// variants (the four of the paper's Tables 1-2; for a task with human
 /// demonstrations only, Table 3's three, rolled out with the robot encoder); then one
 /// evaluation of them all.
-/// A co-training task that no policy stage can use is refused here, before the
-/// first stage runs.
+/// The benchmark's tasks are rolled out in its simulator (`report/policy.{json,md}`);
+/// a lab's own are measured open loop on their robot demonstrations
+/// (`report/open_loop.{json,md}`).
 fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &Path) -> anyhow::Result<Vec<Stage>> {
     let (out, p) = (args.out.as_path(), args.preset.name());
     let lat = out.join("latents");
     let robot_encoder = out.join("encoder_robot");
     let mut tasks: Vec<&str> = Vec::new();
-    let cotrain = manifest.datasets.iter().enumerate().filter(|(_, d)| d.role == Role::Cotrain);
-    for (i, task) in cotrain.filter_map(|(i, d)| Some((i, d.task.as_deref()?))) {
-        if Task::from_name(task).is_none() {
-            let known: Vec<&str> = Task::ALL.iter().map(|t| t.name()).collect();
-            anyhow::bail!(
-                "{}: datasets[{i}].task {task:?}: policies are trained and rolled out for the benchmark's tasks \
-                 only ({}); without --policies the encoders and the alignment use any task",
-                data.join(MANIFEST).display(),
-                known.join(", ")
-            );
-        }
+    let cotrain = manifest.datasets.iter().filter(|d| d.role == Role::Cotrain);
+    for task in cotrain.filter_map(|d| d.task.as_deref()) {
         if !tasks.contains(&task) {
             tasks.push(task);
         }
     }
     let mut list = Vec::new();
-    let (mut evaluated, mut policies): (Vec<String>, Vec<PathBuf>) = (vec!["eval-policy".into()], Vec::new());
+    // Policy runs: rolled out in the benchmark (`true`) or measured open loop.
+    let mut policies: Vec<(PathBuf, bool)> = Vec::new();
     for task in tasks {
+        let benchmark = Task::from_name(task).is_some();
         let recording = |e| find(manifest, data, Role::Cotrain, e, Some(task));
         let Some(human) = recording(Embodiment::Human) else { continue };
         let robot = recording(Embodiment::Robot);
@@ -299,14 +293,22 @@ fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &P
             a.extend(["--preset", p, "--out", s(&run)]);
             let reads: Vec<&Path> = inputs.iter().map(|&(_, path)| path).collect();
             list.push(training(&run, &a).reading(&reads));
-            evaluated.extend(["--policy".into(), s(&run).to_string()]);
-            policies.push(run);
+            policies.push((run, benchmark));
         }
     }
-    evaluated.extend(["--report".into(), s(&out.join("report")).to_string(), "--expert".into()]);
-    let refs: Vec<&str> = evaluated.iter().map(String::as_str).collect();
-    let reads: Vec<&Path> = policies.iter().map(PathBuf::as_path).collect();
-    list.push(stage(out.join("report/policy.json"), &refs).reading(&reads));
+    let report = out.join("report");
+    let evaluations = [(true, "policy.json", vec!["--expert"]), (false, "open_loop.json", vec!["--data", s(data)])];
+    for (benchmark, file, flags) in evaluations {
+        let runs: Vec<&Path> = policies.iter().filter(|(_, b)| *b == benchmark).map(|(run, _)| run.as_path()).collect();
+        if runs.is_empty() {
+            continue;
+        }
+        let mut a = vec!["eval-policy"];
+        a.extend(runs.iter().flat_map(|run| ["--policy", s(run)]));
+        a.extend(["--report", s(&report)]);
+        a.extend(flags);
+        list.push(stage(report.join(file), &a).reading(&runs));
+    }
     Ok(list)
 }
 
@@ -526,6 +528,8 @@ mod tests {
             path: format!("{role}_{embodiment}"),
             episodes: None,
             frames: None,
+            control_hz: None,
+            actions_per_chunk: None,
         };
         let mut datasets = Vec::new();
         for e in [Embodiment::Human, Embodiment::Robot] {
@@ -537,6 +541,11 @@ mod tests {
             entry(Role::Cotrain, Embodiment::Robot, Some("pivoting")),
         ]);
         datasets.push(entry(Role::Cotrain, Embodiment::Human, Some("light_bulb")));
+        // A lab's own task: trained as the others, measured open loop.
+        datasets.extend([
+            entry(Role::Cotrain, Embodiment::Human, Some("pour")),
+            entry(Role::Cotrain, Embodiment::Robot, Some("pour")),
+        ]);
         let manifest = Manifest {
             format_version: 1,
             preset: Some("tiny".into()),
@@ -583,7 +592,7 @@ mod tests {
     #[test]
     fn each_stage_waits_for_the_stages_it_reads_and_no_others() {
         let w = waits();
-        assert_eq!(w.len(), 24, "{w:#?}");
+        assert_eq!(w.len(), 32, "{w:#?}");
         let (human, robot) =
             ("train-encoder run/encoder_human/checkpoints/last", "train-encoder run/encoder_robot/checkpoints/last");
         let (h_lat, r_lat) =
@@ -608,5 +617,8 @@ mod tests {
         let bulb_aligned = "align run/latents/cotrain_light_bulb_human_aligned.safetensors";
         assert_eq!(of(&w, &bulb("full")), [bulb_aligned, robot]);
         assert_eq!(of(&w, "eval-policy run/report/policy.json").len(), 7, "{w:#?}");
+        let pour = ["full", "no_alignment", "no_tactile", "robot_only"]
+            .map(|variant| format!("train-policy run/policy_pour_{variant}/checkpoints/last"));
+        assert_eq!(of(&w, "eval-policy run/report/open_loop.json"), pour, "{w:#?}");
     }
 }

@@ -23,26 +23,26 @@ use crate::commands::{read_latents, read_manifest};
 
 /// The `cotrain` recording of `task` by `embodiment` a benchmark directory's
 /// manifest lists, if any.
-pub(crate) fn find_cotrain(dir: &Path, task: Task, embodiment: Embodiment) -> anyhow::Result<Option<PathBuf>> {
+pub(crate) fn find_cotrain(dir: &Path, task: &str, embodiment: Embodiment) -> anyhow::Result<Option<PathBuf>> {
     Ok(read_manifest(dir)?
         .datasets
         .iter()
-        .find(|d| d.role == Role::Cotrain && d.embodiment == embodiment && d.task.as_deref() == Some(task.name()))
+        .find(|d| d.role == Role::Cotrain && d.embodiment == embodiment && d.task.as_deref() == Some(task))
         .map(|d| dir.join(&d.path)))
 }
 
 /// The `cotrain` recording of `task` by `embodiment` in a benchmark directory.
-pub(crate) fn cotrain_recording(dir: &Path, task: Task, embodiment: Embodiment) -> anyhow::Result<PathBuf> {
+pub(crate) fn cotrain_recording(dir: &Path, task: &str, embodiment: Embodiment) -> anyhow::Result<PathBuf> {
     find_cotrain(dir, task, embodiment)?.with_context(|| no_cotrain(dir, task, embodiment))
 }
 
-fn no_cotrain(dir: &Path, task: Task, embodiment: Embodiment) -> String {
+fn no_cotrain(dir: &Path, task: &str, embodiment: Embodiment) -> String {
     format!("{} lists no {task} co-training recording of the {embodiment}", dir.join(MANIFEST).display())
 }
 
 /// `tactalign train-policy`: one variant's policy for one task.
 pub(crate) fn train_policy_command(w: &mut impl Write, args: &TrainPolicyArgs) -> anyhow::Result<()> {
-    let (run, data, task, variant) = (&args.run, &args.data, args.task, args.variant);
+    let (run, data, task, variant) = (&args.run, &args.data, args.task.as_str(), args.variant);
     let out = &run.out;
     let (cfg, fingers) = if run.resume {
         let (_, dir) = tactalign_models::checkpoint::last_checkpoint(out)?
@@ -74,8 +74,11 @@ pub(crate) fn train_policy_command(w: &mut impl Write, args: &TrainPolicyArgs) -
         human: human.as_ref().map(Loaded::source),
         robot_encoder: plan.robot_encoder.as_deref(),
     };
+    // The task's spec: the benchmark's, or the manifest's timing and the demonstrations' action space.
+    let Some(first) = inputs.robot.or(inputs.human) else { anyhow::bail!("no demonstrations of {task} to train on") };
+    let task = read_manifest(data)?.task_spec(task, &first.dataset.spec().action_names);
     let started = std::time::Instant::now();
-    let policy = train_policy(&inputs, task, variant, &fingers, &cfg, out, run.resume, &device(run.device)?)
+    let policy = train_policy(&inputs, &task, variant, &fingers, &cfg, out, run.resume, &device(run.device)?)
         .with_context(|| format!("cannot train the policy in {}", out.display()))?;
     let samples: Vec<String> = policy.spec.samples.iter().map(|(e, n)| format!("{n} {e}")).collect();
     writeln!(
@@ -113,14 +116,15 @@ impl<'a> Loaded<'a> {
     }
 }
 
-/// How `eval-policy` rolls out (or, with `open_loop`, replays instead).
+/// How `eval-policy` rolls out (or, with `open_loop`, replays `data` instead).
 #[derive(Debug, Clone)]
 pub(crate) struct Rollouts {
     pub(crate) count: usize,
     pub(crate) seed: u64,
     pub(crate) expert: bool,
     pub(crate) categories: Vec<ObjectCategory>,
-    pub(crate) open_loop: Option<PathBuf>,
+    pub(crate) open_loop: bool,
+    pub(crate) data: Option<PathBuf>,
     pub(crate) temporal_ensemble: Option<f32>,
 }
 
@@ -176,7 +180,7 @@ pub(crate) fn replay_command(
         "policy": path,
         "dataset": dataset,
         "episode": episode,
-        "control_hz": policy.spec.task.control_hz(),
+        "control_hz": policy.spec.task.control_hz,
         "frames_per_step": runner.stride(),
         "action_names": policy.spec.action_names,
         "actions": actions,
@@ -186,7 +190,7 @@ pub(crate) fn replay_command(
         w,
         "{} actions at {} Hz from episode {episode} into {}",
         actions.len(),
-        policy.spec.task.control_hz(),
+        policy.spec.task.control_hz,
         out.display()
     )?;
     Ok(())
@@ -222,8 +226,22 @@ pub(crate) fn eval_policy_command(
     backend: Backend,
 ) -> anyhow::Result<()> {
     let dev = device(backend)?;
-    if let Some(data) = &rollouts.open_loop {
-        return open_loop_command(w, policies, data, report, robot_encoder, &dev);
+    let loaded = policies
+        .iter()
+        .map(|path| Ok((path.as_path(), load_policy_and_encoder(path, robot_encoder, &dev)?)))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    // Closed loops exist for the benchmark's tasks only; the others are measured open loop.
+    let none_rolls_out = loaded.iter().all(|(_, (p, _))| p.spec.task.benchmark().is_none());
+    if let Some(data) = rollouts.data.as_deref().filter(|_| rollouts.open_loop || none_rolls_out) {
+        if !rollouts.open_loop {
+            writeln!(
+                w,
+                "note: no benchmark task among these policies, so nothing to roll out: measuring their open-loop \
+                 action error on {} instead",
+                data.display()
+            )?;
+        }
+        return open_loop_command(w, &loaded, data, report);
     }
     let plan = RolloutPlan {
         rollouts: rollouts.count,
@@ -234,10 +252,9 @@ pub(crate) fn eval_policy_command(
     anyhow::ensure!(plan.rollouts > 0, "--rollouts must be at least 1");
     anyhow::ensure!(!plan.categories.is_empty(), "--categories names no object category");
     let mut evals = Vec::new();
-    for path in policies {
-        let (policy, encoder) = load_policy_and_encoder(path, robot_encoder, &dev)?;
+    for (path, (policy, encoder)) in &loaded {
         let bar = progress_bar(format!("{} {}", policy.spec.task, policy.spec.variant));
-        let eval = evaluate_policy(&policy, encoder.as_ref(), plan, &mut |done, total| {
+        let eval = evaluate_policy(policy, encoder.as_ref(), plan, &mut |done, total| {
             bar.set_length(total as u64);
             bar.set_position(done as u64);
         })
@@ -266,30 +283,31 @@ pub(crate) fn eval_policy_command(
     Ok(())
 }
 
-/// `eval-policy --open-loop`: recorded robot demonstrations replayed through the
-/// policy's runner, into `report/open_loop.{json,md}`.
-pub(crate) fn open_loop_command(
+/// `eval-policy --open-loop`: recorded robot demonstrations replayed through each
+/// loaded policy's runner, into `report/open_loop.{json,md}`.
+fn open_loop_command(
     w: &mut impl Write,
-    policies: &[PathBuf],
+    policies: &[(&Path, (Policy, Option<Encoder>))],
     data: &Path,
     report: &Path,
-    robot_encoder: Option<&Path>,
-    dev: &tactalign_models::Device,
 ) -> anyhow::Result<()> {
     let mut results = Vec::new();
-    for path in policies {
-        let (policy, encoder) = load_policy_and_encoder(path, robot_encoder, dev)?;
-        let task = policy.spec.task;
-        let recording = cotrain_recording(data, task, Embodiment::Robot)?;
+    for (path, (policy, encoder)) in policies {
+        let task = &policy.spec.task;
+        let recording = cotrain_recording(data, &task.name, Embodiment::Robot)?;
         let dataset =
             read_dataset(&recording).with_context(|| format!("cannot read dataset {}", recording.display()))?;
-        let r = open_loop(&policy, encoder.as_ref(), &dataset, &recording)
+        let r = open_loop(policy, encoder.as_ref(), &dataset, &recording)
             .with_context(|| format!("cannot replay {} through {}", recording.display(), path.display()))?;
         let last = r.executed.saturating_sub(1);
-        let at = |e: &tactalign_models::eval::policy::StepErrors| e.position_mm.get(last).copied().unwrap_or(f64::NAN);
+        // Millimetres for positions; the action's own units otherwise.
+        let at = |e: &tactalign_models::eval::policy::StepErrors| match e.distance.get(last) {
+            Some(d) => format!("{d:.4}"),
+            None => format!("{:.2} mm", e.position_mm.get(last).copied().unwrap_or(f64::NAN)),
+        };
         writeln!(
             w,
-            "{task} {:<13} step {}: {:.2} mm (holding still {:.2} mm); in contact {:.2} mm ({:.2} mm)",
+            "{task} {:<13} step {}: {} (holding still {}); in contact {} ({})",
             policy.spec.variant,
             r.executed,
             at(&r.policy),

@@ -31,7 +31,9 @@ pub(crate) fn view_command(w: &mut impl Write, args: &ViewArgs) -> anyhow::Resul
 /// Without the `view` feature: say how to get it.
 #[cfg(not(feature = "view"))]
 pub(crate) fn view_command(_: &mut impl Write, _: &ViewArgs) -> anyhow::Result<()> {
-    anyhow::bail!("this tactalign was built without Rerun support: rebuild with the `view` feature (on by default)")
+    anyhow::bail!(
+        "this tactalign was built without Rerun support: rebuild it with `cargo install --path crates/tactalign-cli --features view`"
+    )
 }
 
 #[cfg(feature = "view")]
@@ -100,22 +102,22 @@ fn episode(args: &ViewArgs, path: &std::path::Path, sink: tactalign_view::Sink<'
 #[cfg(feature = "view")]
 fn rollout(args: &ViewArgs, object: &str, sink: tactalign_view::Sink<'_>) -> anyhow::Result<String> {
     use anyhow::Context;
-    use tactalign_data::recording::{Embodiment, SensorLayout};
-    use tactalign_models::eval::policy::{Watch, rollout_watched};
+    use tactalign_data::recording::SensorLayout;
+    use tactalign_models::eval::policy::{Watch, benchmark_task, rollout_watched};
     use tactalign_models::{Backend, device};
     use tactalign_view::{Recording, ViewError};
 
     let path = args.policy.as_deref().context("--rollout needs --policy")?;
     let dev = device(Backend::Cpu)?;
     let (policy, encoder) = super::policy::load_policy_and_encoder(path, args.robot_encoder.as_deref(), &dev)?;
-    let task = policy.spec.task;
+    let task = benchmark_task(&policy)?;
     let spec = tactalign_sim::objects::object(object).filter(|o| o.task == task).with_context(|| {
         let names: Vec<_> = tactalign_sim::objects::objects_of(task).map(|o| o.name).collect();
         format!("--rollout {object}: not an object of {task}, which has {}", names.join(", "))
     })?;
     let layout = policy.spec.robot_sensor.clone().unwrap_or_else(SensorLayout::skin);
     let name = format!("{} on {object}, seed {}", path.display(), args.seed);
-    let mut rec = Recording::open(sink, &name, &layout, &policy.spec.action_names, Embodiment::Robot.default_fps())?;
+    let mut rec = Recording::open(sink, &name, &layout, &policy.spec.action_names, policy.spec.robot_fps)?;
     let clamp = layout.clamp_abs;
     let mut failed: Option<ViewError> = None;
     let mut touch = Vec::new();

@@ -19,7 +19,7 @@ use std::path::Path;
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use tactalign_data::recording::{Dataset, Embodiment, FrameArray, ObjectCategory};
-use tactalign_data::task::Task;
+use tactalign_data::task::{ActionSpace, Task};
 use tactalign_sim::env::{Env, Frame, ROBOT_FPS};
 use tactalign_sim::objects::{ObjectSpec, objects_of};
 use tactalign_sim::tasks::light_bulb::{SEAT_TURN_RAD, turned_in};
@@ -192,6 +192,35 @@ pub fn rollout_watched(
     run_rollout(policy, encoder, object, seed, ensemble, Some(watch))
 }
 
+/// The benchmark task `policy` was trained for, the one its rollouts run in: closed
+/// loops exist for the benchmark's four tasks only, at the simulated robot's frame rate.
+pub fn benchmark_task(policy: &Policy) -> Result<Task> {
+    let spec = &policy.spec;
+    let Some(task) = spec.task.benchmark() else {
+        let names: Vec<&str> = Task::ALL.iter().map(|t| t.name()).collect();
+        return Err(ModelError::config(
+            "task",
+            &spec.task.name,
+            format!(
+                "closed-loop rollouts exist for the benchmark's tasks only ({}, with their own action spaces and \
+                 control rates); `eval-policy --open-loop --data DIR` measures its action error on recorded \
+                 demonstrations",
+                names.join(", ")
+            ),
+        ));
+    };
+    if spec.robot_fps != ROBOT_FPS {
+        return Err(ModelError::config(
+            "robot_fps",
+            spec.robot_fps,
+            format!(
+                "the benchmark's robot runs at {ROBOT_FPS} fps; this policy was trained on another robot's recordings"
+            ),
+        ));
+    }
+    Ok(task)
+}
+
 fn run_rollout(
     policy: &Policy,
     encoder: Option<&Encoder>,
@@ -200,7 +229,7 @@ fn run_rollout(
     ensemble: Option<f32>,
     mut watch: Option<&mut dyn FnMut(Watch<'_>)>,
 ) -> Result<Rollout> {
-    let task = policy.spec.task;
+    let task = benchmark_task(policy)?;
     let mut env = Env::reset(task, object, seed).map_err(|e| env_error(&e))?;
     let baseline = env.baseline().to_vec();
     let mut runner = PolicyRunner::new(policy, encoder, &baseline)?;
@@ -291,10 +320,11 @@ pub fn evaluate_policy(
     plan: RolloutPlan<'_>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<PolicyEvaluation> {
-    let (objects, examples) = evaluate(policy.spec.task, plan, progress, &mut |object, seed| {
+    let task = benchmark_task(policy)?;
+    let (objects, examples) = evaluate(task, plan, progress, &mut |object, seed| {
         rollout(policy, encoder, object, seed, plan.temporal_ensemble)
     })?;
-    Ok(PolicyEvaluation { task: policy.spec.task, variant: policy.spec.variant, objects, examples })
+    Ok(PolicyEvaluation { task, variant: policy.spec.variant, objects, examples })
 }
 
 /// [`rollout_expert`] on the plan's objects of `task`, seeded as [`evaluate_policy`].
@@ -347,30 +377,46 @@ fn evaluate(
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct StepErrors {
     /// Per chunk step `j`: mean distance between the predicted and the recorded
-    /// position targets, millimetres (wrist tasks: the index fingertip; light bulb:
-    /// the mean over the four fingertips).
+    /// position targets, millimetres (wrist tasks: the index fingertip; fingertip
+    /// actions: the mean over the fingertips; empty for other actions).
     pub position_mm: Vec<f64>,
     /// Per chunk step: mean angle between the predicted and the recorded wrist
-    /// rotations, radians (empty for the light bulb).
+    /// rotations, radians (wrist tasks only).
     pub rotation_rad: Vec<f64>,
+    /// Per chunk step, for actions that are neither positions nor the wrist
+    /// ([`ActionSpace::Other`]): mean Euclidean distance between the predicted and
+    /// the recorded actions, in their own units.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub distance: Vec<f64>,
     /// Per chunk step: predictions compared (steps past an episode's end are not).
     pub count: Vec<usize>,
 }
 
 impl StepErrors {
-    fn new(chunk: usize, wrist: bool) -> Self {
+    fn new(chunk: usize, space: &ActionSpace) -> Self {
+        let sized = |on: bool| if on { vec![0.0; chunk] } else { Vec::new() };
+        let other = *space == ActionSpace::Other;
         Self {
-            position_mm: vec![0.0; chunk],
-            rotation_rad: if wrist { vec![0.0; chunk] } else { Vec::new() },
+            position_mm: sized(!other),
+            rotation_rad: sized(space.has_wrist()),
+            distance: sized(other),
             count: vec![0; chunk],
         }
     }
 
-    fn add(&mut self, j: usize, task: Task, predicted: &[f32], recorded: &[f32]) {
-        let (p, r) = action_error(task, predicted, recorded);
-        self.position_mm[j] += p;
-        if let (Some(sum), Some(r)) = (self.rotation_rad.get_mut(j), r) {
-            *sum += r;
+    fn add(&mut self, j: usize, space: &ActionSpace, predicted: &[f32], recorded: &[f32]) {
+        let v = |a: &[f32]| Vec3::from_slice(a);
+        let positions = 3 * space.fingers().len();
+        if let Some(sum) = self.position_mm.get_mut(j) {
+            let tips = predicted[..positions].chunks_exact(3).zip(recorded[..positions].chunks_exact(3));
+            *sum += 1e3 * tips.map(|(p, r)| f64::from(v(p).distance(v(r)))).sum::<f64>() / (positions / 3) as f64;
+        }
+        if let Some(sum) = self.rotation_rad.get_mut(j) {
+            let q = |a: &[f32]| Quat::from_scaled_axis(v(&a[3..6]));
+            *sum += f64::from(q(predicted).angle_between(q(recorded)));
+        }
+        if let Some(sum) = self.distance.get_mut(j) {
+            *sum += predicted.iter().zip(recorded).map(|(p, r)| f64::from(p - r).powi(2)).sum::<f64>().sqrt();
         }
         self.count[j] += 1;
     }
@@ -378,35 +424,22 @@ impl StepErrors {
     fn finish(mut self) -> Self {
         for (j, &n) in self.count.iter().enumerate() {
             let n = n.max(1) as f64;
-            self.position_mm[j] /= n;
-            if let Some(r) = self.rotation_rad.get_mut(j) {
-                *r /= n;
+            for sum in [self.position_mm.get_mut(j), self.rotation_rad.get_mut(j), self.distance.get_mut(j)]
+                .into_iter()
+                .flatten()
+            {
+                *sum /= n;
             }
         }
         self
     }
 }
 
-/// Position error (mm) and, for wrist tasks, rotation error (rad) of one action.
-fn action_error(task: Task, predicted: &[f32], recorded: &[f32]) -> (f64, Option<f64>) {
-    let positions = if task.has_wrist() { 3 } else { predicted.len() };
-    let tips = positions / 3;
-    let position = (0..tips)
-        .map(|k| Vec3::from_slice(&predicted[3 * k..]).distance(Vec3::from_slice(&recorded[3 * k..])))
-        .sum::<f32>()
-        / tips.max(1) as f32;
-    let rotation = task.has_wrist().then(|| {
-        let q = |v: &[f32]| Quat::from_scaled_axis(Vec3::from_slice(&v[3..6]));
-        f64::from(q(predicted).angle_between(q(recorded)))
-    });
-    (f64::from(position) * 1e3, rotation)
-}
-
 /// A policy's open-loop action error on recorded demonstrations ([`open_loop`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OpenLoop {
-    /// The task.
-    pub task: Task,
+    /// The task's name.
+    pub task: String,
     /// The variant.
     pub variant: Variant,
     /// Episodes replayed.
@@ -431,33 +464,36 @@ pub struct OpenLoop {
 /// [`PolicyRunner`] and compares the chunk it predicts at every control period
 /// with the recorded actions (see the module docs).
 pub fn open_loop(policy: &Policy, encoder: Option<&Encoder>, dataset: &Dataset, path: &Path) -> Result<OpenLoop> {
-    let task = policy.spec.task;
+    let task = &policy.spec.task;
     let spec = dataset.spec();
     let refuse = |reason: String| Err(ModelError::Input { reason, path: path.into() });
-    if spec.embodiment != Embodiment::Robot || spec.fps != ROBOT_FPS {
+    if spec.embodiment != Embodiment::Robot || spec.fps != policy.spec.robot_fps {
         return refuse(format!(
-            "meta/info.json: open-loop replay needs robot recordings at {ROBOT_FPS} fps, got {} at {} fps",
-            spec.embodiment, spec.fps
+            "meta/info.json: open-loop replay needs robot recordings at the policy's {} fps, got {} at {} fps",
+            policy.spec.robot_fps, spec.embodiment, spec.fps
         ));
     }
-    if spec.action_names != task.action_names() {
-        return refuse(format!("meta/info.json: action names {:?} are not the {task} task's", spec.action_names));
+    if spec.action_names != policy.spec.action_names {
+        return refuse(format!(
+            "meta/info.json: action names {:?} are not the policy's {:?}",
+            spec.action_names, policy.spec.action_names
+        ));
     }
-    let (chunk, a, wrist) = (policy.spec.policy.chunk, spec.action_dim(), task.has_wrist());
-    let stride = frame_stride(spec.fps, task.control_hz());
+    let (chunk, a, space) = (policy.spec.policy.chunk, spec.action_dim(), &task.action);
+    let stride = frame_stride(spec.fps, task.control_hz);
     let threshold = spec.sensor.contact_threshold;
     let per_finger = spec.sensor.values_per_finger();
     let mut out = OpenLoop {
-        task,
+        task: task.name.clone(),
         variant: policy.spec.variant,
         episodes: 0,
-        executed: task.actions_per_chunk(),
-        policy: StepErrors::new(chunk, wrist),
-        hold: StepErrors::new(chunk, wrist),
-        policy_contact: StepErrors::new(chunk, wrist),
-        hold_contact: StepErrors::new(chunk, wrist),
+        executed: task.actions_per_chunk,
+        policy: StepErrors::new(chunk, space),
+        hold: StepErrors::new(chunk, space),
+        policy_contact: StepErrors::new(chunk, space),
+        hold_contact: StepErrors::new(chunk, space),
     };
-    for (e, episode) in dataset.episodes().iter().enumerate().filter(|(_, e)| e.meta().task == task.name()) {
+    for (e, episode) in dataset.episodes().iter().enumerate().filter(|(_, e)| e.meta().task == task.name) {
         let Some(baseline) = episode.meta().session_baseline.as_deref() else {
             return refuse(format!("meta/episodes: episode {e} has no session_baseline"));
         };
@@ -482,11 +518,11 @@ pub fn open_loop(policy: &Policy, encoder: Option<&Encoder>, dataset: &Dataset, 
             for j in 0..chunk {
                 let Some(recorded) = c.action.row(t + j * stride) else { break };
                 let guess = &predicted[j * a..(j + 1) * a];
-                out.policy.add(j, task, guess, recorded);
-                out.hold.add(j, task, &now, recorded);
+                out.policy.add(j, space, guess, recorded);
+                out.hold.add(j, space, &now, recorded);
                 if contact {
-                    out.policy_contact.add(j, task, guess, recorded);
-                    out.hold_contact.add(j, task, &now, recorded);
+                    out.policy_contact.add(j, space, guess, recorded);
+                    out.hold_contact.add(j, space, &now, recorded);
                 }
             }
         }

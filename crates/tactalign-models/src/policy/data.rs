@@ -26,7 +26,7 @@ use std::path::Path;
 use glam::{Quat, Vec3};
 use tactalign_data::preprocess::{SignalConfig, WindowIndex, process_episode};
 use tactalign_data::recording::{Dataset, Episode, Finger, SensorLayout};
-use tactalign_data::task::Task;
+use tactalign_data::task::{ActionSpace, TaskSpec};
 
 use crate::error::{ModelError, Result};
 use crate::latents::Latents;
@@ -73,7 +73,7 @@ impl Samples {
 
 /// Proprioception width of one frame for `fingers` fingertips: `F * 3`, plus the
 /// wrist rotation vector's 3 for wrist tasks.
-pub fn proprio_dim(task: Task, fingers: usize) -> usize {
+pub fn proprio_dim(task: &TaskSpec, fingers: usize) -> usize {
     fingers * 3 + if task.has_wrist() { 3 } else { 0 }
 }
 
@@ -109,7 +109,7 @@ impl Retarget {
 }
 
 /// The mean duration (s) of `source`'s demonstrations of `task`.
-pub fn mean_duration(source: &Source<'_>, task: Task) -> Result<f64> {
+pub fn mean_duration(source: &Source<'_>, task: &TaskSpec) -> Result<f64> {
     let episodes = task_episodes(source, task)?;
     let frames: usize = episodes.iter().map(|(_, e)| e.len()).sum();
     Ok(frames as f64 / episodes.len() as f64 / f64::from(source.dataset.spec().fps))
@@ -117,7 +117,7 @@ pub fn mean_duration(source: &Source<'_>, task: Task) -> Result<f64> {
 
 /// `human`'s pace against `robot`'s ([`Retarget::pace`]): the ratio of their mean
 /// demonstration durations of `task`.
-pub fn pace(human: &Source<'_>, robot: &Source<'_>, task: Task) -> Result<f64> {
+pub fn pace(human: &Source<'_>, robot: &Source<'_>, task: &TaskSpec) -> Result<f64> {
     Ok(mean_duration(human, task)? / mean_duration(robot, task)?)
 }
 
@@ -139,18 +139,12 @@ pub fn shift_rotation(rotvec_in: &[f32], shift: Quat) -> [f32; 3] {
     rotvec(quat(rotvec_in) * shift)
 }
 
-/// The fingertips whose positions the task's actions command (SPEC 1.6): the
-/// index for wrist tasks, all four (in action order) for the light bulb.
-pub fn action_fingers(task: Task) -> &'static [Finger] {
-    if task.has_wrist() { &[Finger::Index] } else { &Finger::ALL }
-}
-
 /// The positions (m) of the fingertips at sensor `slots` in `fingertip_pos`
 /// `[K * 3]` and, for wrist tasks, the wrist rotation vector (rad): the policy's
 /// proprioception of one frame for its fingertips, and, for the
-/// [`action_fingers`], where the hand is in the task's action space `[A]`, what
+/// action fingers ([`ActionSpace::fingers`]), where the hand is in the task's action space `[A]`, what
 /// relative actions are measured from.
-pub fn hand_state(task: Task, fingertip_pos: &[f32], slots: &[usize], wrist_rotvec: &[f32]) -> Vec<f32> {
+pub fn hand_state(task: &TaskSpec, fingertip_pos: &[f32], slots: &[usize], wrist_rotvec: &[f32]) -> Vec<f32> {
     let mut out: Vec<f32> = slots.iter().flat_map(|&k| fingertip_pos[3 * k..3 * k + 3].to_vec()).collect();
     if task.has_wrist() {
         out.extend_from_slice(&wrist_rotvec[..3]);
@@ -164,10 +158,10 @@ fn short_rotvec(q: Quat) -> [f32; 3] {
 }
 
 /// Turns one absolute `action` `[A]` (robot base frame) into one relative to
-/// `current`, the [`hand_state`] of the [`action_fingers`]: positions minus the
+/// `current`, the [`hand_state`] of the action fingers ([`ActionSpace::fingers`]): positions minus the
 /// current ones, and the wrist rotation as the rotation from the current one,
 /// `current^-1 * target`.
-pub fn to_relative(task: Task, current: &[f32], action: &mut [f32]) {
+pub fn to_relative(task: &TaskSpec, current: &[f32], action: &mut [f32]) {
     let positions = if task.has_wrist() { 3 } else { action.len() };
     for (a, c) in action[..positions].iter_mut().zip(current) {
         *a -= c;
@@ -179,7 +173,7 @@ pub fn to_relative(task: Task, current: &[f32], action: &mut [f32]) {
 }
 
 /// Undoes [`to_relative`]: the absolute action `current` plus `action`.
-pub fn to_absolute(task: Task, current: &[f32], action: &mut [f32]) {
+pub fn to_absolute(task: &TaskSpec, current: &[f32], action: &mut [f32]) {
     let positions = if task.has_wrist() { 3 } else { action.len() };
     for (a, c) in action[..positions].iter_mut().zip(current) {
         *a += c;
@@ -190,9 +184,9 @@ pub fn to_absolute(task: Task, current: &[f32], action: &mut [f32]) {
     }
 }
 
-fn task_episodes<'a>(source: &Source<'a>, task: Task) -> Result<Vec<(usize, &'a Episode)>> {
+fn task_episodes<'a>(source: &Source<'a>, task: &TaskSpec) -> Result<Vec<(usize, &'a Episode)>> {
     let episodes: Vec<_> =
-        source.dataset.episodes().iter().enumerate().filter(|(_, e)| e.meta().task == task.name()).collect();
+        source.dataset.episodes().iter().enumerate().filter(|(_, e)| e.meta().task == task.name).collect();
     if episodes.is_empty() {
         return Err(ModelError::Input {
             reason: format!("meta/episodes: no episode of task {task}"),
@@ -204,7 +198,7 @@ fn task_episodes<'a>(source: &Source<'a>, task: Task) -> Result<Vec<(usize, &'a 
 
 /// The average wrist orientation of `source`'s demonstrations of `task`: the
 /// normalised sum of their wrist quaternions, each on the first one's hemisphere.
-pub fn mean_wrist_rotation(source: &Source<'_>, task: Task) -> Result<Quat> {
+pub fn mean_wrist_rotation(source: &Source<'_>, task: &TaskSpec) -> Result<Quat> {
     let mut sum = glam::Vec4::ZERO;
     let mut reference: Option<Quat> = None;
     for (_, episode) in task_episodes(source, task)? {
@@ -312,22 +306,21 @@ pub fn history_frames(t: usize, history: usize, stride: f64) -> impl Iterator<It
 /// carried onto the robot's by `retarget` ([`Retarget::IDENTITY`] for the robot).
 pub fn samples(
     source: &Source<'_>,
-    task: Task,
+    task: &TaskSpec,
     slots: &[usize],
     cfg: &PolicyConfig,
     retarget: Retarget,
 ) -> Result<Samples> {
     let (chunk, history, shift) = (cfg.chunk, cfg.history, retarget.shift);
-    let action_slots = finger_slots(source, action_fingers(task))?;
+    let action_slots = finger_slots(source, task.action.fingers())?;
     let spec = source.dataset.spec();
-    let stride = frame_stride(spec.fps, task.control_hz()) as f64 * retarget.pace;
+    let stride = frame_stride(spec.fps, task.control_hz) as f64 * retarget.pace;
     let wrist_task = task.has_wrist();
-    let expected = task.action_names();
-    if spec.action_names != expected {
+    if ActionSpace::of(&spec.action_names) != task.action {
         return Err(ModelError::Input {
             reason: format!(
-                "meta/info.json: action names {:?}, the {task} policy needs {expected:?}",
-                spec.action_names
+                "meta/info.json: action names {:?} are not the {task} task's action space ({:?})",
+                spec.action_names, task.action
             ),
             path: source.path.into(),
         });
@@ -400,6 +393,8 @@ pub fn samples(
 
 #[cfg(test)]
 mod tests {
+    use tactalign_data::task::Task;
+
     use super::*;
 
     #[test]
@@ -416,7 +411,7 @@ mod tests {
         let current = [0.10, -0.02, 0.30, 0.3, -0.1, 2.9];
         let target = [0.12, -0.02, 0.25, 0.2, 0.1, -2.9];
         let mut action = target;
-        to_relative(Task::Insertion, &current, &mut action);
+        to_relative(&Task::Insertion.spec(), &current, &mut action);
         // Positions: differences; the rotation: from the current one, short way round.
         for (a, e) in action[..3].iter().zip([0.02, 0.0, -0.05]) {
             assert!((a - e).abs() < 1e-6, "{action:?}");
@@ -424,15 +419,15 @@ mod tests {
         let delta = Vec3::from_slice(&action[3..6]).length();
         let angle = quat(&current[3..6]).angle_between(quat(&target[3..6]));
         assert!((delta - angle).abs() < 1e-4 && delta < std::f32::consts::PI, "{delta} vs {angle}");
-        to_absolute(Task::Insertion, &current, &mut action);
+        to_absolute(&Task::Insertion.spec(), &current, &mut action);
         let same_rotation = quat(&action[3..6]).angle_between(quat(&target[3..6]));
         assert!(action[..3].iter().zip(&target).all(|(a, b)| (a - b).abs() < 1e-6) && same_rotation < 1e-3);
         // The light bulb's actions are the four fingertips' positions only.
         let current: Vec<f32> = (0..12).map(|i| i as f32 * 0.01).collect();
         let mut action = vec![0.5; 12];
-        to_relative(Task::LightBulb, &current, &mut action);
+        to_relative(&Task::LightBulb.spec(), &current, &mut action);
         assert!(action.iter().zip(&current).all(|(a, c)| (a - (0.5 - c)).abs() < 1e-6));
-        to_absolute(Task::LightBulb, &current, &mut action);
+        to_absolute(&Task::LightBulb.spec(), &current, &mut action);
         assert!(action.iter().all(|a| (a - 0.5).abs() < 1e-6));
     }
 

@@ -15,7 +15,6 @@
 use std::path::PathBuf;
 
 use tactalign_data::recording::Embodiment;
-use tactalign_data::task::Task;
 
 use crate::error::{ModelError, Result};
 use crate::policy::Variant;
@@ -78,7 +77,7 @@ impl std::fmt::Display for Ignored {
 
 /// The inputs the `variant` policy of `task` reads from `given`; `tactile` is
 /// false for a tactile variant trained without touch (`policy.tactile`).
-pub fn plan_inputs(task: Task, variant: Variant, tactile: bool, given: GivenInputs) -> Result<InputPlan> {
+pub fn plan_inputs(task: &str, variant: Variant, tactile: bool, given: GivenInputs) -> Result<InputPlan> {
     let tactile = tactile && variant.uses_tactile();
     let missing = |reason: String| ModelError::Input { reason, path: given.manifest.clone() };
     let mut ignored = Vec::new();
@@ -146,6 +145,8 @@ pub fn plan_inputs(task: Task, variant: Variant, tactile: bool, given: GivenInpu
 
 #[cfg(test)]
 mod tests {
+    use tactalign_data::task::Task;
+
     use super::*;
 
     fn given(robot: bool, human: bool, latents: [bool; 2], encoder: bool) -> GivenInputs {
@@ -175,7 +176,7 @@ mod tests {
     #[test]
     fn each_variant_reads_what_the_table_says() {
         let all = given(true, true, [true, true], false);
-        let plan = |v| plan_inputs(Task::Pivoting, v, true, all.clone()).unwrap();
+        let plan = |v| plan_inputs(Task::Pivoting.name(), v, true, all.clone()).unwrap();
 
         let robot_only = plan(Variant::RobotOnly);
         assert_eq!(robot_only.robot, source("data/robot", Some("lat/robot")));
@@ -194,42 +195,54 @@ mod tests {
             assert!(p.ignored.is_empty() && p.robot_encoder.is_none());
         }
         // A tactile variant without touch reads no latents and says so.
-        let untouched = plan_inputs(Task::Pivoting, Variant::Full, false, all).unwrap();
+        let untouched = plan_inputs(Task::Pivoting.name(), Variant::Full, false, all).unwrap();
         assert_eq!(untouched.human, source("data/human", None));
         assert!(untouched.ignored.iter().all(|i| i.why.contains("reads no tactile latents")));
     }
 
     #[test]
     fn missing_inputs_are_named_with_the_manifest() {
-        let e = error(plan_inputs(Task::Pivoting, Variant::Full, true, given(true, true, [true, false], false)));
+        let e = error(plan_inputs(Task::Pivoting.name(), Variant::Full, true, given(true, true, [true, false], false)));
         assert!(e.contains("the full variant needs human_latents") && e.contains("tactalign align"), "{e}");
         assert!(e.ends_with("(data/manifest.json)"), "{e}");
-        let e = error(plan_inputs(Task::Pivoting, Variant::RobotOnly, true, given(true, false, [false, false], false)));
+        let e = error(plan_inputs(
+            Task::Pivoting.name(),
+            Variant::RobotOnly,
+            true,
+            given(true, false, [false, false], false),
+        ));
         assert!(e.contains("needs robot_latents"), "{e}");
-        let e = error(plan_inputs(Task::Insertion, Variant::NoTactile, true, given(true, false, [false; 2], false)));
+        let e =
+            error(plan_inputs(Task::Insertion.name(), Variant::NoTactile, true, given(true, false, [false; 2], false)));
         assert!(e.contains("lists no insertion co-training recording of the human"), "{e}");
-        let e = error(plan_inputs(Task::LightBulb, Variant::RobotOnly, true, given(false, true, [false, true], true)));
+        let e = error(plan_inputs(
+            Task::LightBulb.name(),
+            Variant::RobotOnly,
+            true,
+            given(false, true, [false, true], true),
+        ));
         assert!(e.contains("lists no light_bulb co-training recording of the robot"), "{e}");
     }
 
     #[test]
     fn a_task_without_robot_demonstrations_needs_the_encoder_named() {
-        let bulb =
-            |encoder| plan_inputs(Task::LightBulb, Variant::Full, true, given(false, true, [true, true], encoder));
+        let bulb = |encoder| {
+            plan_inputs(Task::LightBulb.name(), Variant::Full, true, given(false, true, [true, true], encoder))
+        };
         let e = error(bulb(false));
         assert!(e.contains("has no robot light_bulb demonstrations") && e.contains("robot_encoder"), "{e}");
         let plan = bulb(true).unwrap();
         assert_eq!((&plan.robot, &plan.robot_encoder), (&None, &Some(PathBuf::from("enc"))));
         assert_eq!(ignored(&plan), ["robot_latents: the data has no robot light_bulb demonstrations"]);
         // Without touch the encoder is not needed.
-        let plan =
-            plan_inputs(Task::LightBulb, Variant::NoTactile, true, given(false, true, [false; 2], false)).unwrap();
+        let plan = plan_inputs(Task::LightBulb.name(), Variant::NoTactile, true, given(false, true, [false; 2], false))
+            .unwrap();
         assert_eq!((plan.robot, plan.robot_encoder), (None, None));
     }
 
     #[test]
     fn the_encoder_travels_with_a_tactile_policy_only() {
-        let plan = |v| plan_inputs(Task::Pivoting, v, true, given(true, true, [true, true], true)).unwrap();
+        let plan = |v| plan_inputs(Task::Pivoting.name(), v, true, given(true, true, [true, true], true)).unwrap();
         assert_eq!(plan(Variant::Full).robot_encoder, Some(PathBuf::from("enc")));
         let no_tactile = plan(Variant::NoTactile);
         assert_eq!(no_tactile.robot_encoder, None);

@@ -28,8 +28,8 @@ use burn::tensor::{Bool, Device, Tensor, TensorData};
 pub use config::PolicyConfig;
 use glam::Quat;
 use serde::{Deserialize, Serialize};
-use tactalign_data::recording::{Finger, SensorLayout};
-use tactalign_data::task::Task;
+use tactalign_data::recording::{Embodiment, Finger, SensorLayout};
+use tactalign_data::task::{Task, TaskSpec};
 
 use crate::checkpoint::{self, Artifacts, CONFIG_FILE, WEIGHTS_FILE};
 use crate::error::{ModelError, Result};
@@ -138,8 +138,10 @@ pub struct PolicyNorm {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PolicySpec {
-    /// The task.
-    pub task: Task,
+    /// The task: its name, control rate, chunk execution and action space (an
+    /// earlier build wrote a benchmark task's name alone, which reads as its spec).
+    #[serde(deserialize_with = "task_or_benchmark_name")]
+    pub task: TaskSpec,
     /// Which variant.
     pub variant: Variant,
     /// Action dimensions (SPEC 1.6).
@@ -165,6 +167,11 @@ pub struct PolicySpec {
     pub robot_encoder: Option<PathBuf>,
     /// The robot's sensor layout (post-processing at run time).
     pub robot_sensor: Option<SensorLayout>,
+    /// The frame rate the robot's observations arrive at, fps: its demonstrations'
+    /// (the benchmark robot's 100 for a task without them, and in an earlier
+    /// build's checkpoints).
+    #[serde(default = "benchmark_robot_fps")]
+    pub robot_fps: u32,
     /// Inputs: datasets and latents files, relative to the run directory (an
     /// earlier build recorded them as given).
     pub inputs: Vec<PathBuf>,
@@ -219,9 +226,61 @@ pub struct PolicyInputs<'a> {
     pub robot_encoder: Option<&'a Path>,
 }
 
-fn check_inputs(inputs: &PolicyInputs<'_>, variant: Variant, cfg: &PolicyConfig, run: &Path) -> Result<()> {
+fn benchmark_robot_fps() -> u32 {
+    Embodiment::Robot.default_fps()
+}
+
+/// A [`PolicySpec::task`]: a [`TaskSpec`], or the bare name of a benchmark task.
+fn task_or_benchmark_name<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<TaskSpec, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Written {
+        Spec(TaskSpec),
+        Name(Task),
+    }
+    Ok(match Written::deserialize(d)? {
+        Written::Spec(spec) => spec,
+        Written::Name(task) => task.spec(),
+    })
+}
+
+fn check_inputs(
+    inputs: &PolicyInputs<'_>,
+    task: &TaskSpec,
+    variant: Variant,
+    cfg: &PolicyConfig,
+    run: &Path,
+) -> Result<()> {
     let tactile = variant.uses_tactile() && cfg.tactile;
     let refuse = |reason: String| Err(ModelError::Input { reason, path: run.into() });
+    if cfg.relative_actions && !task.action.allows_relative() {
+        return Err(ModelError::config(
+            "policy.relative_actions",
+            true,
+            format!(
+                "the {task} task's actions are not fingertip positions and the wrist, so they have no relative form"
+            ),
+        ));
+    }
+    if task.actions_per_chunk == 0 || task.actions_per_chunk > cfg.chunk || task.control_hz == 0 {
+        return refuse(format!(
+            "the {task} task executes {} actions per chunk at {} Hz; it needs 1 to {} (policy.chunk) at 1 Hz or more",
+            task.actions_per_chunk, task.control_hz, cfg.chunk
+        ));
+    }
+    if let (Some(r), Some(h)) = (inputs.robot, inputs.human)
+        && r.dataset.spec().action_names != h.dataset.spec().action_names
+    {
+        return Err(ModelError::Input {
+            reason: format!(
+                "meta/info.json: action names {:?} differ from the robot demonstrations' {:?} ({})",
+                h.dataset.spec().action_names,
+                r.dataset.spec().action_names,
+                r.path.display()
+            ),
+            path: h.path.into(),
+        });
+    }
     if inputs.human.is_some() != variant.uses_human() {
         return refuse(format!("the {variant} variant {} human demonstrations", need(variant.uses_human())));
     }
@@ -271,7 +330,7 @@ fn need(yes: bool) -> &'static str {
 #[allow(clippy::too_many_arguments)]
 pub fn train_policy(
     inputs: &PolicyInputs<'_>,
-    task: Task,
+    task: &TaskSpec,
     variant: Variant,
     fingers: &[Finger],
     cfg: &PolicyConfig,
@@ -280,7 +339,7 @@ pub fn train_policy(
     device: &Device,
 ) -> Result<Policy> {
     cfg.validate()?;
-    check_inputs(inputs, variant, cfg, run)?;
+    check_inputs(inputs, task, variant, cfg, run)?;
     let human = match (inputs.human, inputs.robot) {
         (Some(h), Some(r)) => Retarget {
             shift: if task.has_wrist() {
@@ -343,7 +402,7 @@ pub fn train_policy(
         .or_else(|| inputs.robot_encoder.filter(|_| latent_dim > 0).map(Path::to_path_buf))
         .map(|encoder| crate::fs::relative_to(&encoder, run));
     let spec = PolicySpec {
-        task,
+        task: task.clone(),
         variant,
         action_names: first.action_names.clone(),
         fingers: fingers.to_vec(),
@@ -353,6 +412,7 @@ pub fn train_policy(
         human_pace: human.pace,
         robot_encoder,
         robot_sensor: inputs.robot.map(|r| r.dataset.spec().sensor.clone()),
+        robot_fps: inputs.robot.map_or_else(benchmark_robot_fps, |r| r.dataset.spec().fps),
         inputs: paths,
         samples: counts,
         policy: cfg.clone(),
@@ -417,8 +477,8 @@ impl Policy {
                 ("latent_dim", spec.latent_dim.max(1), MAX_WIDTH),
             ],
         )?;
-        let per_frame = proprio_dim(spec.task, spec.fingers.len());
-        if spec.proprio_dim != observed_dim(&spec.policy, spec.task, spec.fingers.len()) {
+        let per_frame = proprio_dim(&spec.task, spec.fingers.len());
+        if spec.proprio_dim != observed_dim(&spec.policy, &spec.task, spec.fingers.len()) {
             return Err(ModelError::Input {
                 reason: format!(
                     "proprio_dim {} is not policy.history {} x {per_frame} (the {} fingertips' positions{}){}",
@@ -499,7 +559,7 @@ impl Policy {
         self.norm.action.unapply_in_place(&mut chunk);
         if self.spec.policy.relative_actions {
             for action in chunk.chunks_exact_mut(self.spec.action_names.len()) {
-                to_absolute(self.spec.task, current, action);
+                to_absolute(&self.spec.task, current, action);
             }
         }
         chunk
@@ -507,7 +567,7 @@ impl Policy {
 }
 
 /// Width of the policy's proprioception input `P` (see [`PolicySpec::proprio_dim`]).
-fn observed_dim(cfg: &PolicyConfig, task: Task, fingers: usize) -> usize {
+fn observed_dim(cfg: &PolicyConfig, task: &TaskSpec, fingers: usize) -> usize {
     cfg.history * proprio_dim(task, fingers) + if cfg.privileged { privileged_dim(fingers) } else { 0 }
 }
 

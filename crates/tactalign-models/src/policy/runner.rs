@@ -25,7 +25,7 @@ use tactalign_data::recording::{Episode, Frame};
 use crate::encoder::Encoder;
 use crate::error::{ModelError, Result};
 use crate::policy::Policy;
-use crate::policy::data::{action_fingers, frame_stride, hand_state, history_frames, privileged_state, slots_of};
+use crate::policy::data::{frame_stride, hand_state, history_frames, privileged_state, slots_of};
 
 /// A policy running on one robot, with its tactile history and chunk queue. It
 /// holds the policy and the encoder through any pointer: borrowed (`&Policy`, in
@@ -102,9 +102,9 @@ impl<P: Deref<Target = Policy>, E: Deref<Target = Encoder>> PolicyRunner<P, E> {
             })
         };
         let slots = slots_of(&policy.spec.fingers)?;
-        let action_slots = slots_of(action_fingers(policy.spec.task))?;
-        let fps = Embodiment::Robot.default_fps();
-        let stride = frame_stride(fps, policy.spec.task.control_hz());
+        let action_slots = slots_of(policy.spec.task.action.fingers())?;
+        let fps = policy.spec.robot_fps;
+        let stride = frame_stride(fps, policy.spec.task.control_hz);
         let proprio_frames = (policy.spec.policy.history - 1) * stride + 1;
         Ok(Self {
             policy,
@@ -161,7 +161,7 @@ impl<P: Deref<Target = Policy>, E: Deref<Target = Encoder>> PolicyRunner<P, E> {
             self.history.pop_front();
         }
         self.history.push_back(processed);
-        let (task, wrist) = (self.policy.spec.task, &frame.wrist_pose[3..6]);
+        let (task, wrist) = (&self.policy.spec.task, &frame.wrist_pose[3..6]);
         let proprio = hand_state(task, &frame.fingertip_pos, &self.slots, wrist);
         self.current = hand_state(task, &frame.fingertip_pos, &self.action_slots, wrist);
         if self.proprio.len() == self.proprio_frames {
@@ -190,7 +190,7 @@ impl<P: Deref<Target = Policy>, E: Deref<Target = Encoder>> PolicyRunner<P, E> {
         if self.queue.is_empty() {
             let chunk = self.chunk()?;
             let a = self.policy.spec.action_names.len();
-            let execute = self.policy.spec.task.actions_per_chunk();
+            let execute = self.policy.spec.task.actions_per_chunk;
             self.queue.extend(chunk.chunks_exact(a).take(execute).map(<[f32]>::to_vec));
         }
         Ok(self.queue.pop_front().unwrap_or_default())
@@ -318,7 +318,7 @@ mod tests {
         let task = Task::Insertion;
         let actions = task.action_names();
         let spec = PolicySpec {
-            task,
+            task: task.spec(),
             variant: Variant::RobotOnly,
             action_names: actions.clone(),
             fingers: Finger::ALL.to_vec(),
@@ -328,6 +328,7 @@ mod tests {
             human_pace: 1.0,
             robot_encoder: None,
             robot_sensor: Some(SensorLayout::skin()),
+            robot_fps: 100,
             inputs: Vec::new(),
             samples: Default::default(),
             policy: PolicyConfig { tactile: false, ..PolicyConfig::preset(Preset::Tiny) },
