@@ -22,6 +22,7 @@ use rerun::{
     Arrows3D, Clear, Color, LineStrips3D, Points2D, Points3D, Quaternion, RecordingStream, RecordingStreamBuilder,
     Scalars, Transform3D,
 };
+use tactalign_data::preprocess::touch_norm;
 use tactalign_data::recording::{Episode, Frame, FrameArray, SensorLayout};
 
 /// Everything that can go wrong writing a recording.
@@ -186,7 +187,7 @@ impl Recording {
                 .with_colors(shade.iter().map(|&s| heat(s)))
                 .with_radii(shade.iter().map(|&s| 0.4 + 1.2 * s));
             self.log(&format!("touch/{finger}"), &pad)?;
-            let norm = values.iter().map(|x| x * x).sum::<f32>().sqrt();
+            let norm = touch_norm(values);
             self.log(&format!("touch_norm/{finger}"), &Scalars::new([f64::from(norm)]))?;
             let contact = norm >= self.layout.contact_threshold;
             self.log(&format!("contact/{finger}"), &Scalars::new([if contact { 1.0 } else { 0.0 }]))?;

@@ -102,7 +102,8 @@ fn episode(args: &ViewArgs, path: &std::path::Path, sink: tactalign_view::Sink<'
 #[cfg(feature = "view")]
 fn rollout(args: &ViewArgs, object: &str, sink: tactalign_view::Sink<'_>) -> anyhow::Result<String> {
     use anyhow::Context;
-    use tactalign_data::recording::SensorLayout;
+    use tactalign_data::preprocess::process_frame_in_place;
+    use tactalign_data::recording::{Embodiment, SensorLayout};
     use tactalign_models::eval::policy::{Watch, benchmark_task, rollout_watched};
     use tactalign_models::{Backend, device};
     use tactalign_view::{Recording, ViewError};
@@ -124,8 +125,8 @@ fn rollout(args: &ViewArgs, object: &str, sink: tactalign_view::Sink<'_>) -> any
     let result = rollout_watched(&policy, encoder.as_ref(), spec, args.seed, None, &mut |watch| {
         let logged = match watch {
             Watch::Frame { t, frame, baseline } => {
-                touch.clear();
-                touch.extend(frame.tactile.iter().zip(baseline).map(|(v, b)| (v - b).clamp(-clamp, clamp)));
+                touch.clone_from(&frame.tactile);
+                process_frame_in_place(Embodiment::Robot, clamp, &mut touch, baseline);
                 rec.frame(t, frame, &touch)
             }
             Watch::Step { t, chunk, action } => rec.chunk(t, chunk).and_then(|()| rec.action(t, action)),

@@ -10,5 +10,6 @@ pub use pose_norm::{AxisNorm, PoseNorm, TaskPoseNorms, fit_task_norms};
 pub use savgol::SavgolConfig;
 pub use signal::{
     ProcessedEpisode, SignalConfig, baseline, contact_flags, fingertip_norms, glove_baseline, process_episode,
+    process_frame_in_place, touch_norm,
 };
 pub use windows::{WINDOW_SECS, WindowIndex, Windows, push_window, window_frames};

@@ -125,13 +125,8 @@ pub fn process_episode(spec: &DatasetSpec, episode: &Episode, cfg: &SignalConfig
     let base = baseline(spec, episode, cfg);
     let columns = episode.columns();
     let mut tactile = columns.tactile.clone();
-    let clamp = sensor.clamp_abs;
     for row in tactile.as_mut_slice().chunks_exact_mut(base.len()) {
-        for (v, b) in row.iter_mut().zip(&base) {
-            let d = *v - b;
-            let d = if spec.embodiment == Embodiment::Human { d.abs() } else { d };
-            *v = d.clamp(-clamp, clamp);
-        }
+        process_frame_in_place(spec.embodiment, sensor.clamp_abs, row, &base);
     }
     let (tactile_norm, contact) = contact_flags(&tactile, sensor.values_per_finger(), sensor.contact_threshold);
     let smooth = |array: &FrameArray| {
@@ -149,11 +144,28 @@ pub fn process_episode(spec: &DatasetSpec, episode: &Episode, cfg: &SignalConfig
     }
 }
 
+/// One frame's raw tactile values `[K * n * 3]` post-processed in place as
+/// [`process_episode`] does, against `baseline` `[K * n * 3]`: minus the baseline
+/// (the glove's taken absolute), clamped to `±clamp`. What a policy reads at run
+/// time, frame by frame.
+pub fn process_frame_in_place(embodiment: Embodiment, clamp: f32, values: &mut [f32], baseline: &[f32]) {
+    for (v, b) in values.iter_mut().zip(baseline) {
+        let d = *v - b;
+        let d = if embodiment == Embodiment::Human { d.abs() } else { d };
+        *v = d.clamp(-clamp, clamp);
+    }
+}
+
+/// One fingertip's touch magnitude: the L2 norm of its `n * 3` post-processed
+/// values, in contact at the sensor's `contact_threshold` or more.
+pub fn touch_norm(values: &[f32]) -> f32 {
+    values.iter().map(|v| v * v).sum::<f32>().sqrt()
+}
+
 /// Per-fingertip L2 norms `(T, K)` of `(T, K * per_finger)` values.
 pub fn fingertip_norms(tactile: &FrameArray, per_finger: usize) -> FrameArray {
     let per_finger = per_finger.max(1);
-    let norms: Vec<f32> =
-        tactile.as_slice().chunks_exact(per_finger).map(|f| f.iter().map(|v| v * v).sum::<f32>().sqrt()).collect();
+    let norms: Vec<f32> = tactile.as_slice().chunks_exact(per_finger).map(touch_norm).collect();
     let fingers = (tactile.width() / per_finger).max(1);
     FrameArray::new(fingers, norms).unwrap_or_default()
 }

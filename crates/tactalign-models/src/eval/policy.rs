@@ -18,6 +18,7 @@ use std::path::Path;
 
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
+use tactalign_data::preprocess::{process_frame_in_place, touch_norm};
 use tactalign_data::recording::{Dataset, Embodiment, FrameArray, ObjectCategory};
 use tactalign_data::task::{ActionSpace, Task};
 use tactalign_sim::env::{Env, Frame, ROBOT_FPS};
@@ -509,11 +510,9 @@ pub fn open_loop(policy: &Policy, encoder: Option<&Encoder>, dataset: &Dataset, 
                 continue;
             }
             let predicted = runner.chunk()?;
-            let contact = frame
-                .tactile
-                .chunks_exact(per_finger)
-                .zip(baseline.chunks_exact(per_finger))
-                .any(|(v, b)| v.iter().zip(b).map(|(v, b)| (v - b).powi(2)).sum::<f32>().sqrt() >= threshold);
+            let mut touch = frame.tactile.clone();
+            process_frame_in_place(Embodiment::Robot, spec.sensor.clamp_abs, &mut touch, baseline);
+            let contact = touch.chunks_exact(per_finger).any(|v| touch_norm(v) >= threshold);
             let now = row(&c.action, t);
             for j in 0..chunk {
                 let Some(recorded) = c.action.row(t + j * stride) else { break };

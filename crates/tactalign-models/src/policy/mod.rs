@@ -542,8 +542,8 @@ impl Policy {
     /// for wrist tasks, of each history frame newest first; then, for a privileged
     /// policy, [`data::privileged_state`]), for tactile policies
     /// their latents `[F * d]`, and `current` `[A]`, where the hand is now in action
-    /// space ([`data::hand_state`] of the [`data::action_fingers`]; what relative
-    /// actions are added to).
+    /// space ([`data::hand_state`] of the fingertips the actions command,
+    /// [`tactalign_data::task::ActionSpace::fingers`]; what relative actions are added to).
     pub fn act(&self, proprio: &[f32], tactile: Option<&[f32]>, current: &[f32]) -> Vec<f32> {
         let p = self.norm.proprio.apply(proprio);
         let proprio = Tensor::<2>::from_data(TensorData::new(p, [1, self.spec.proprio_dim]), &self.device);

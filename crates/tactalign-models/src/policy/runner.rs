@@ -18,7 +18,7 @@
 use std::collections::VecDeque;
 use std::ops::Deref;
 
-use tactalign_data::preprocess::{Windows, window_frames};
+use tactalign_data::preprocess::{Windows, process_frame_in_place, window_frames};
 use tactalign_data::recording::{Embodiment, SensorLayout};
 use tactalign_data::recording::{Episode, Frame};
 
@@ -155,8 +155,8 @@ impl<P: Deref<Target = Policy>, E: Deref<Target = Encoder>> PolicyRunner<P, E> {
         if frame.tactile.iter().chain(&frame.fingertip_pos).chain(&frame.wrist_pose).any(|v| !v.is_finite()) {
             return Err(ModelError::Observation { field: "frame", reason: "NaN or infinite value".into() });
         }
-        let processed: Vec<f32> =
-            frame.tactile.iter().zip(&self.baseline).map(|(v, b)| (v - b).clamp(-self.clamp, self.clamp)).collect();
+        let mut processed = frame.tactile.clone();
+        process_frame_in_place(Embodiment::Robot, self.clamp, &mut processed, &self.baseline);
         if self.history.len() == self.window {
             self.history.pop_front();
         }
