@@ -231,17 +231,15 @@ fn benchmark_robot_fps() -> u32 {
 }
 
 /// A [`PolicySpec::task`]: a [`TaskSpec`], or the bare name of a benchmark task.
+/// Errors name the field: `task: ...`.
 fn task_or_benchmark_name<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<TaskSpec, D::Error> {
-    #[derive(Deserialize)]
-    #[serde(untagged)]
-    enum Written {
-        Spec(TaskSpec),
-        Name(Task),
+    use serde::de::Error;
+    match serde_json::Value::deserialize(d)? {
+        serde_json::Value::String(name) => Task::from_name(&name)
+            .map(Task::spec)
+            .ok_or_else(|| D::Error::custom(format!("task: {name:?} is not a benchmark task, and no task spec"))),
+        value => TaskSpec::deserialize(value).map_err(|e| D::Error::custom(format!("task: {e}"))),
     }
-    Ok(match Written::deserialize(d)? {
-        Written::Spec(spec) => spec,
-        Written::Name(task) => task.spec(),
-    })
 }
 
 fn check_inputs(
@@ -575,4 +573,32 @@ fn observed_dim(cfg: &PolicyConfig, task: &TaskSpec, fingers: usize) -> usize {
 /// for relative actions (see [`PolicyNorm::action`]).
 fn action_columns(cfg: &PolicyConfig, action: usize) -> usize {
     if cfg.relative_actions { cfg.chunk * action } else { action }
+}
+
+#[cfg(test)]
+mod tests {
+    use tactalign_data::task::ActionSpace;
+
+    use super::*;
+
+    #[derive(Debug, Deserialize)]
+    struct Written {
+        #[serde(deserialize_with = "task_or_benchmark_name")]
+        task: TaskSpec,
+    }
+
+    #[test]
+    fn a_task_reads_as_its_spec_or_as_an_earlier_build_s_benchmark_name() {
+        let read = |json: &str| serde_json::from_str::<Written>(json).map(|w| w.task).map_err(|e| e.to_string());
+        assert_eq!(read(r#"{"task": "insertion"}"#), Ok(Task::Insertion.spec()));
+        let pour = TaskSpec { name: "pour".into(), control_hz: 20, actions_per_chunk: 5, action: ActionSpace::Other };
+        assert_eq!(read(&serde_json::json!({ "task": pour }).to_string()), Ok(pour));
+        for (json, says) in [
+            (r#"{"task": "pour"}"#, "task: \"pour\" is not a benchmark task"),
+            (r#"{"task": {"name": "pour"}}"#, "task: missing field `control_hz`"),
+        ] {
+            let err = read(json).unwrap_err();
+            assert!(err.contains(says), "{err}");
+        }
+    }
 }
