@@ -291,6 +291,12 @@ pub(crate) enum Command {
         /// Largest similarity kept.
         #[arg(long, default_value_t = 2.0)]
         delta: f64,
+        /// Also drop a pair in contact whose two contact levels (each the rank of
+        /// the tactile norm among its own side's contact frames of that task and
+        /// fingertip, 0 to 1) differ by more than this. Off by default (the
+        /// paper's binary contact filter).
+        #[arg(long, value_name = "RANK")]
+        level_tolerance: Option<f64>,
         /// Pair by ground-truth force instead (the oracle coupling: each glove
         /// sample with the `--n-nearest` robot samples of the same fingertip nearest
         /// in force). A ceiling for evaluation, not the method.
@@ -312,6 +318,9 @@ pub(crate) enum Command {
         /// Pairs file (`tactalign pairs`).
         #[arg(long)]
         pairs: PathBuf,
+        /// Override the preset's width of the velocity network's hidden layers.
+        #[arg(long, value_parser = count(tactalign_models::limits::MAX_WIDTH as u64))]
+        hidden: Option<usize>,
         #[command(flatten)]
         run: RunArgs,
     },
@@ -506,6 +515,10 @@ pub(crate) struct RunArgs {
     /// Override the preset's number of optimizer steps.
     #[arg(long, value_parser = count(tactalign_models::limits::MAX_STEPS as u64))]
     pub(crate) steps: Option<usize>,
+    /// Override the preset's peak learning rate (the warm-up and the cosine decay
+    /// keep their lengths; the floor is lowered to it if it lies above).
+    #[arg(long)]
+    pub(crate) lr: Option<f64>,
     /// Seed of initialisation and of every step's randomness.
     #[arg(long, default_value_t = 0)]
     pub(crate) seed: u64,
@@ -521,9 +534,13 @@ pub(crate) struct RunArgs {
 }
 
 impl RunArgs {
-    /// Applies `--seed` and `--steps` to a preset's training config.
+    /// Applies `--seed`, `--steps` and `--lr` to a preset's training config.
     pub(crate) fn apply(&self, train: &mut TrainConfig) {
         train.seed = self.seed;
+        if let Some(lr) = self.lr {
+            train.lr = lr;
+            train.min_lr = train.min_lr.min(lr);
+        }
         if let Some(steps) = self.steps {
             train.steps = steps;
             train.warmup_steps = train.warmup_steps.min(steps / 10);

@@ -54,12 +54,12 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
         Command::Encode { encoder, dataset, out, device } => {
             encoder::encode_command(w, &encoder, &dataset, &out, device)
         }
-        Command::Pairs { human, robot, out, lambda, n_nearest, delta, oracle, seed } => {
-            let cfg = PairConfig { lambda, n_nearest, delta };
+        Command::Pairs { human, robot, out, lambda, n_nearest, delta, level_tolerance, oracle, seed } => {
+            let cfg = PairConfig { lambda, n_nearest, delta, level_tolerance };
             align::pairs_command(w, [&human, &robot, &out], cfg, oracle.then_some(seed))
         }
-        Command::TrainFlow { human_latents, robot_latents, pairs, run } => {
-            align::train_flow_command(w, [&human_latents, &robot_latents, &pairs], &run)
+        Command::TrainFlow { human_latents, robot_latents, pairs, hidden, run } => {
+            align::train_flow_command(w, [&human_latents, &robot_latents, &pairs], hidden, &run)
         }
         Command::Reflow { flow, human_latents, run } => align::reflow_command(w, &flow, &human_latents, &run),
         Command::Align { flow, latents, out, steps, device } => {

@@ -60,6 +60,17 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     let (within, kept) = (count("pairs:"), count("contact-consistent"));
     assert!(kept > 0 && kept <= within && within <= 3 * count("human transitions"), "{printed}");
 
+    // The optional contact-level filter keeps a subset; a negative tolerance is refused.
+    let level = ["pairs", "--human", "bench/alignment_human", "--robot", "bench/alignment_robot", "--out", "lvl.st"];
+    let printed = ok(&[&level[..], &["--level-tolerance", "0.2"]].concat(), cwd);
+    let line =
+        printed.lines().find(|l| l.trim_start().starts_with("level within 0.2")).unwrap_or_else(|| panic!("{printed}"));
+    let level_kept: usize = line.split_whitespace().last().unwrap().parse().unwrap();
+    assert!(level_kept > 0 && level_kept <= kept, "{printed}");
+    let out = tactalign(&[&level[..], &["--level-tolerance=-1"]].concat(), cwd);
+    let text = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success() && text.contains("pairs.level_tolerance"), "{text}");
+
     // A pairs file whose rows are not in the latents is refused with the file named.
     let out = tactalign(
         &[
@@ -152,11 +163,19 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
             "pairs_oracle.safetensors",
             "--preset",
             "tiny",
+            "--hidden",
+            "24",
+            "--lr",
+            "0.002",
             "--out",
             "flow_oracle",
         ],
         cwd,
     );
+    // The study flags reach the saved config.
+    let config =
+        std::fs::read_to_string(cwd.join("flow_oracle/checkpoints/last/pretrained_model/config.json")).unwrap();
+    assert!(config.contains("\"hidden\": 24") && config.contains("\"lr\": 0.002"), "{config}");
     ok(
         &[
             "eval-alignment",

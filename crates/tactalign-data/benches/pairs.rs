@@ -61,6 +61,7 @@ fn demonstration(rng: &mut ChaCha8Rng, group: usize, episode: u32, frames: usize
             pose,
             motion,
             contact: contact_now,
+            level: 0.0,
         });
         (pose, contact_now) = (next, next_contact);
     }

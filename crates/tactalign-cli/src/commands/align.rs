@@ -48,6 +48,9 @@ pub(crate) fn pairs_command(
     } else {
         writeln!(w, "pairs: {} nearest, S < {} {:>9}", cfg.n_nearest, cfg.delta, c.within_delta)?;
         writeln!(w, "  contact-consistent     {:>9}", c.contact_consistent)?;
+        if let Some(tol) = cfg.level_tolerance {
+            writeln!(w, "  level within {tol:<9} {:>9}", c.contact_consistent - c.level_rejected)?;
+        }
     }
     for term in &pairs.skipped_terms {
         writeln!(w, "note: {term} does not vary in the robot's demonstrations, so S leaves it out")?;
@@ -60,12 +63,14 @@ pub(crate) fn pairs_command(
 pub(crate) fn train_flow_command(
     w: &mut impl Write,
     [human, robot, pairs_path]: [&Path; 3],
+    hidden: Option<usize>,
     run: &RunArgs,
 ) -> anyhow::Result<()> {
     let out = &run.out;
     let (h, r) = (read_latents(human)?, read_latents(robot)?);
     let pairs = load_pairs(pairs_path).with_context(|| format!("cannot read pairs {}", pairs_path.display()))?;
     let mut cfg = FlowConfig::preset(run.preset);
+    cfg.hidden = hidden.unwrap_or(cfg.hidden);
     run.apply(&mut cfg.train);
     let started = std::time::Instant::now();
     let flow = train_flow(&h, &r, &pairs, [human, robot, pairs_path], &cfg, out, run.resume, &device(run.device)?)

@@ -24,6 +24,7 @@ pub fn sensitivity_command(w: &mut impl Write, args: &SensitivityArgs) -> anyhow
         out: args.out.clone(),
         preset: args.preset,
         steps: args.steps,
+        lr: None,
         seed: 0,
         resume: false,
         device: args.device,

@@ -15,7 +15,17 @@
 //! transitions of smallest `S` with `S < delta` are taken from demonstrations of
 //! the same task, object, reset and goal state and the same fingertip; then only
 //! pairs whose contact states agree are kept (contact: post-processed tactile norm
-//! at frame `i` at least the sensor's threshold). A transition takes part where the
+//! at frame `i` at least the sensor's threshold).
+//!
+//! **Contact levels (optional, not the paper's rule).** The contact filter is
+//! binary, so a light touch can pair with a firm one. With
+//! [`PairConfig::level_tolerance`] set, a pair in contact is also dropped when the
+//! two sides' contact levels differ by more than the tolerance. A transition's
+//! level is the rank of its tactile norm among the contact transitions of its own
+//! side, task and fingertip, in `[0, 1]`. Ranks need no common unit between a
+//! glove and a skin and are unchanged by any monotone sensor response; they assume
+//! that both sides' demonstrations of a task press as hard as each other in
+//! distribution. A transition takes part where the
 //! object pose and the fingertip position are known at both of its frames. A pair
 //! joins the latents of `(episode, frame i, fingertip k)` on each side.
 //!
@@ -48,11 +58,16 @@ pub struct PairConfig {
     pub n_nearest: usize,
     /// `delta`, the largest similarity kept (paper: 2.0).
     pub delta: f64,
+    /// The largest difference of contact level, in rank units `[0, 1]`, kept
+    /// between the two sides of a pair in contact; `None` keeps every pair whose
+    /// contact states agree (the paper's rule, the default).
+    #[serde(default)]
+    pub level_tolerance: Option<f64>,
 }
 
 impl Default for PairConfig {
     fn default() -> Self {
-        Self { lambda: 1.0, n_nearest: 3, delta: 2.0 }
+        Self { lambda: 1.0, n_nearest: 3, delta: 2.0, level_tolerance: None }
     }
 }
 
@@ -69,6 +84,9 @@ impl PairConfig {
         if !(self.delta.is_finite() && self.delta > 0.0) {
             return bad("pairs.delta", "must be finite and positive");
         }
+        if self.level_tolerance.is_some_and(|t| !(t.is_finite() && t >= 0.0)) {
+            return bad("pairs.level_tolerance", "must be finite and >= 0");
+        }
         Ok(())
     }
 }
@@ -84,6 +102,11 @@ pub struct Transition {
     pub motion: [f64; 9],
     /// Contact at frame `i`.
     pub contact: bool,
+    /// Contact level at frame `i`: the fingertip's tactile norm from
+    /// [`transitions`], its rank in `[0, 1]` among its side's contact transitions
+    /// of the same task and fingertip after [`group_transitions`] (0 out of
+    /// contact).
+    pub level: f64,
 }
 
 /// `S` between two transitions.
@@ -144,6 +167,7 @@ pub fn transitions(episode: u32, processed: &ProcessedEpisode, norm: &PoseNorm, 
                 pose,
                 motion,
                 contact: processed.in_contact(i, k),
+                level: processed.tactile_norm.row(i).map_or(0.0, |r| f64::from(r[k])),
             });
         }
     }
@@ -154,8 +178,9 @@ pub fn transitions(episode: u32, processed: &ProcessedEpisode, norm: &PoseNorm, 
 pub type Groups = BTreeMap<(String, String, u32, u32, u8), Vec<Transition>>;
 
 /// Groups the transitions of every episode of `dataset` whose task has a norm,
-/// and counts the transitions of those episodes that could not be formed (object
-/// pose or fingertip position unknown at either frame).
+/// with their contact levels ranked ([`rank_levels`]), and counts the
+/// transitions of those episodes that could not be formed (object pose or
+/// fingertip position unknown at either frame).
 pub fn group_transitions(
     dataset: &Dataset,
     processed: &[ProcessedEpisode],
@@ -173,7 +198,40 @@ pub fn group_transitions(
             groups.entry(key).or_default().push(t);
         }
     }
+    rank_levels(&mut groups);
     (groups, unknown)
+}
+
+/// Replaces each contact transition's tactile norm by its rank among the contact
+/// transitions of the same task and fingertip (over objects, resets and goals):
+/// the fraction with a smaller norm, ties at their mean rank, in `[0, 1]`.
+/// Transitions out of contact get 0.
+pub fn rank_levels(groups: &mut Groups) {
+    let mut norms: BTreeMap<(&str, u8), Vec<f64>> = BTreeMap::new();
+    for ((task, _, _, _, finger), list) in groups.iter() {
+        let entry = norms.entry((task.as_str(), *finger)).or_default();
+        entry.extend(list.iter().filter(|t| t.contact).map(|t| t.level));
+    }
+    let norms: BTreeMap<(String, u8), Vec<f64>> = norms
+        .into_iter()
+        .map(|((task, finger), mut v)| {
+            v.sort_by(f64::total_cmp);
+            ((task.to_string(), finger), v)
+        })
+        .collect();
+    for ((task, _, _, _, finger), list) in groups.iter_mut() {
+        let sorted = &norms[&(task.clone(), *finger)];
+        let last = sorted.len().saturating_sub(1).max(1) as f64;
+        for t in list {
+            t.level = if t.contact {
+                let below = sorted.partition_point(|v| *v < t.level);
+                let upto = sorted.partition_point(|v| *v <= t.level);
+                (below + upto.saturating_sub(1)) as f64 / 2.0 / last
+            } else {
+                0.0
+            };
+        }
+    }
 }
 
 /// One pseudo-pair.
@@ -205,8 +263,13 @@ pub struct PairCounts {
     pub human_with_group: usize,
     /// Pairs among the `N` nearest with `S < delta`.
     pub within_delta: usize,
-    /// Of those, pairs whose contact states agree: the pseudo-pairs.
+    /// Of those, pairs whose contact states agree: the pseudo-pairs, less
+    /// `level_rejected`.
     pub contact_consistent: usize,
+    /// Of those, pairs in contact dropped because their contact levels differ by
+    /// more than [`PairConfig::level_tolerance`] (0 without one).
+    #[serde(default)]
+    pub level_rejected: usize,
 }
 
 impl PairCounts {
@@ -221,14 +284,15 @@ impl PairCounts {
             ),
         };
         Some(match self {
-            c if c.contact_consistent > 0 => return None,
+            c if c.contact_consistent > c.level_rejected => return None,
             c if c.human_transitions == 0 => side("human", c.human_unknown_pose),
             c if c.robot_transitions == 0 => side("robot", c.robot_unknown_pose),
             c if c.human_with_group == 0 => "no human transition has robot transitions of the same task, object, \
                                              reset, goal and fingertip"
                 .into(),
             c if c.within_delta == 0 => "no robot transition lies within S < delta of a human one".into(),
-            _ => "no pair within delta agrees in contact state".into(),
+            c if c.contact_consistent == 0 => "no pair within delta agrees in contact state".into(),
+            _ => "no pair agrees in contact level within the tolerance".into(),
         })
     }
 }
@@ -265,13 +329,19 @@ pub fn pseudo_pairs(human: &Groups, robot: &Groups, cfg: &PairConfig) -> Result<
         for (q, best) in queries.iter().zip(found) {
             for (s, j) in best {
                 out.counts.within_delta += 1;
-                if targets[j].contact == q.contact {
-                    out.pairs.push(Pair { human: q.at, robot: targets[j].at, similarity: s });
+                let r = &targets[j];
+                if r.contact != q.contact {
+                    continue;
                 }
+                out.counts.contact_consistent += 1;
+                if q.contact && cfg.level_tolerance.is_some_and(|tol| (q.level - r.level).abs() > tol) {
+                    out.counts.level_rejected += 1;
+                    continue;
+                }
+                out.pairs.push(Pair { human: q.at, robot: r.at, similarity: s });
             }
         }
     }
-    out.counts.contact_consistent = out.pairs.len();
     Ok(out)
 }
 
@@ -290,6 +360,7 @@ mod tests {
             human_with_group: 10,
             within_delta: 5,
             contact_consistent: 4,
+            level_rejected: 0,
         };
         assert_eq!(full.why_empty(), None);
         // Each filter in turn removes everything, and every later count is zero.
@@ -306,11 +377,45 @@ mod tests {
             (PairCounts { human_with_group: 0, ..none }, "same task, object"),
             (none, "within S < delta"),
             (PairCounts { contact_consistent: 0, ..full }, "contact state"),
+            (PairCounts { level_rejected: 4, ..full }, "contact level"),
         ];
         for (counts, says) in cases {
             let why = counts.why_empty().unwrap();
             assert!(why.contains(says), "{why}");
         }
+    }
+
+    #[test]
+    fn contact_levels_are_ranks_per_side_and_the_tolerance_drops_mismatched_touches() {
+        let at = |frame: u32| WindowIndex { episode: 0, frame, finger: 0 };
+        let t = |frame: u32, contact: bool, level: f64| Transition {
+            at: at(frame),
+            pose: [0.0; 9],
+            motion: [0.0; 9],
+            contact,
+            level,
+        };
+        let key = |object: &str| ("t".to_string(), object.to_string(), 0, 0, 0u8);
+        // Two objects of one task share a ranking; a tie takes its mean rank.
+        let mut robot = Groups::from([
+            (key("a"), vec![t(0, true, 10.0), t(1, true, 30.0), t(2, false, 99.0)]),
+            (key("b"), vec![t(3, true, 20.0), t(4, true, 20.0), t(5, true, 40.0)]),
+        ]);
+        rank_levels(&mut robot);
+        let levels: Vec<f64> = robot.values().flatten().map(|t| t.level).collect();
+        assert_eq!(levels, [0.0, 0.75, 0.0, 0.375, 0.375, 1.0]);
+
+        // A glove touch in another unit: only its rank on its own side counts.
+        let mut human = Groups::from([(key("a"), vec![t(0, true, 0.1), t(1, true, 0.9)])]);
+        rank_levels(&mut human);
+        let cfg = PairConfig { n_nearest: 3, level_tolerance: Some(0.3), ..PairConfig::default() };
+        let got = pseudo_pairs(&human, &robot, &cfg).unwrap();
+        // Light glove touch (0) keeps the light robot touch (0); firm (1) keeps 0.75.
+        let pairs: Vec<(u32, u32)> = got.pairs.iter().map(|p| (p.human.frame, p.robot.frame)).collect();
+        assert_eq!(pairs, [(0, 0), (1, 1)]);
+        assert_eq!((got.counts.contact_consistent, got.counts.level_rejected), (4, 2));
+        let off = pseudo_pairs(&human, &robot, &PairConfig { n_nearest: 3, ..PairConfig::default() }).unwrap();
+        assert_eq!((off.pairs.len(), off.counts.level_rejected), (4, 0));
     }
 
     #[test]
@@ -320,6 +425,7 @@ mod tests {
             pose: [0.0; 9],
             motion: [0.0; 9],
             contact: false,
+            level: 0.0,
         };
         let mut b = a;
         b.pose[0] = 3.0;

@@ -725,6 +725,7 @@ mod tests {
             pose,
             motion,
             contact: rng.random_bool(0.5),
+            level: 0.0,
         }
     }
 
