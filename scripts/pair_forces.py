@@ -12,7 +12,10 @@ table splits the pseudo-pairs whose glove window is in contact by task (the reco
 `task_index`) and fingertip: the mean
 |Fz| of the glove windows and of their robot partners, and the mean of their signed
 difference beside its absolute value (an offset that is most of the gap is a difference
-between the two hands' demonstrations, not a pairing error). Each
+between the two hands' demonstrations, not a pairing error). A third table gives, per
+side and fingertip, the rank correlation in contact between the tactile norm (taken
+against each episode's first frame, close to the pipeline's baseline removal) and the
+fingertip's |F|: how well a side's own touch tells how hard it presses. Each
 `--also FILE` adds a row for another pairs file of the same recordings (for example
 one written with `pairs --level-tolerance`).
 
@@ -20,6 +23,7 @@ one written with `pairs --level-tolerance`).
 """
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +68,33 @@ def report(name: str, f_h: np.ndarray, f_r: np.ndarray) -> None:
     print(f"| {name} | {len(diff):,} | {touch.mean():.1%} | " + " | ".join(cells) + " |")
 
 
+def rank(x: np.ndarray) -> np.ndarray:
+    out = np.empty(len(x))
+    out[np.argsort(x, kind="stable")] = np.arange(len(x))
+    return out
+
+
+def touch_follows_force(dataset: Path, threshold: float) -> None:
+    """Rank correlation in contact between each fingertip's tactile norm and its |F|."""
+    files = sorted((dataset / "data").glob("*/*.parquet"))
+    table = pa.concat_tables([pq.read_table(f, columns=["episode_index", "observation.tactile", "observation.force"])
+                              for f in files])
+    tactile = np.array(table.column("observation.tactile").to_pylist(), dtype=np.float64)
+    force = np.array(table.column("observation.force").to_pylist(), dtype=np.float64)
+    episode = np.array(table.column("episode_index").to_pylist())
+    fingers = force.shape[1] // 3
+    first = {e: i for i, e in reversed(list(enumerate(episode.tolist())))}
+    delta = tactile - tactile[[first[e] for e in episode.tolist()]]
+    norm = np.linalg.norm(delta.reshape(len(delta), fingers, -1), axis=2)
+    magnitude = np.linalg.norm(force.reshape(len(force), fingers, 3), axis=2)
+    for k in range(fingers):
+        touch = norm[:, k] >= threshold
+        if touch.sum() < 10:
+            continue
+        r = np.corrcoef(rank(norm[touch, k]), rank(magnitude[touch, k]))[0, 1]
+        print(f"| {dataset.name} | {k} | {touch.mean():.1%} | {r:.3f} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path, help="a pipeline run directory (runs/bench)")
@@ -93,6 +124,12 @@ def main() -> None:
             split = (h_task[h_rows], hk, f_h, f_r)
     if split is not None:
         by_fingertip(*split)
+    print()
+    print("| recording | fingertip | frames in contact | rank correlation of tactile norm and \\|F\\| |")
+    print("|---|---:|---:|---:|")
+    for side in ("alignment_human", "alignment_robot"):
+        info = json.loads((args.run / side / "meta" / "info.json").read_text())
+        touch_follows_force(args.run / side, info["tactalign"]["sensor"]["contact_threshold"])
 
 
 def by_fingertip(task: np.ndarray, fingertip: np.ndarray, f_h: np.ndarray, f_r: np.ndarray) -> None:

@@ -204,8 +204,8 @@ pub fn group_transitions(
 
 /// Replaces each contact transition's tactile norm by its rank among the contact
 /// transitions of the same task and fingertip (over objects, resets and goals):
-/// the fraction with a smaller norm, ties at their mean rank, in `[0, 1]`.
-/// Transitions out of contact get 0.
+/// its rank from 0 divided by their count less one, ties at their mean rank, so
+/// the lightest touch is 0 and the firmest 1. Transitions out of contact get 0.
 pub fn rank_levels(groups: &mut Groups) {
     let mut norms: BTreeMap<(&str, u8), Vec<f64>> = BTreeMap::new();
     for ((task, _, _, _, finger), list) in groups.iter() {
