@@ -9,10 +9,10 @@ whose glove window is in contact (|F(h)| above 0.05 N); beside it the same for t
 oracle coupling (RUN/pairs_oracle.safetensors, matched by force: the floor) and for
 robot partners drawn at random from the same fingertip's frames (chance). A second
 table splits the pseudo-pairs whose glove window is in contact by task (the recording's
-`task_index`) and fingertip: the mean
-|Fz| of the glove windows and of their robot partners, and the mean of their signed
-difference beside its absolute value (an offset that is most of the gap is a difference
-between the two hands' demonstrations, not a pairing error). A third table gives, per
+`task_index`) and fingertip: the mean |Fz| of the glove windows and of their robot
+partners, and the mean of their signed difference beside its absolute value (an offset
+that is most of the gap is a difference between the two hands' demonstrations, not a
+pairing error). A third table gives, per
 side and fingertip, the rank correlation in contact between the tactile norm (taken
 against each episode's first frame, close to the pipeline's baseline removal) and the
 fingertip's |F|: how well a side's own touch tells how hard it presses. Each
