@@ -207,18 +207,12 @@ pub fn group_transitions(
 /// its rank from 0 divided by their count less one, ties at their mean rank, so
 /// the lightest touch is 0 and the firmest 1. Transitions out of contact get 0.
 pub fn rank_levels(groups: &mut Groups) {
-    let mut norms: BTreeMap<(&str, u8), Vec<f64>> = BTreeMap::new();
+    let mut norms: BTreeMap<(String, u8), Vec<f64>> = BTreeMap::new();
     for ((task, _, _, _, finger), list) in groups.iter() {
-        let entry = norms.entry((task.as_str(), *finger)).or_default();
+        let entry = norms.entry((task.clone(), *finger)).or_default();
         entry.extend(list.iter().filter(|t| t.contact).map(|t| t.level));
     }
-    let norms: BTreeMap<(String, u8), Vec<f64>> = norms
-        .into_iter()
-        .map(|((task, finger), mut v)| {
-            v.sort_by(f64::total_cmp);
-            ((task.to_string(), finger), v)
-        })
-        .collect();
+    norms.values_mut().for_each(|v| v.sort_by(f64::total_cmp));
     for ((task, _, _, _, finger), list) in groups.iter_mut() {
         let sorted = &norms[&(task.clone(), *finger)];
         let last = sorted.len().saturating_sub(1).max(1) as f64;
