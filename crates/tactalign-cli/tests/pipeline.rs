@@ -598,6 +598,20 @@ fn the_whole_pipeline_runs_on_the_tiny_benchmark() {
     // Four fingertip positions, no wrist; twelve actions.
     assert_eq!(config["proprio_dim"], 12, "{config}");
     assert_eq!(config["action_names"].as_array().unwrap().len(), 12, "{config}");
+    // No robot demonstrations: the robot's frame rate and sensor are those of the
+    // recordings its encoder learnt from.
+    let play: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cwd.join("bench/play_robot/meta/info.json")).unwrap()).unwrap();
+    let (ours, theirs) = (&config["robot_sensor"], &play["tactalign"]["sensor"]);
+    assert_eq!(config["robot_fps"], play["fps"]);
+    for field in ["model", "fingers", "units", "clamp_abs"] {
+        assert_eq!(ours[field], theirs[field], "{field}");
+    }
+    let taxels = |s: &serde_json::Value| s["taxel_pos_in_fingertip_m"].as_array().map(Vec::len);
+    assert_eq!(taxels(ours), taxels(theirs));
+    let out = bulb("no_alignment", &["--human-latents", "bulb_human.safetensors", "--robot-encoder", "enc_human"]);
+    let text = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success() && text.contains("this is the human encoder"), "{text}");
     ok(&["eval-policy", "--report", "report", "--rollouts", "1", "--policy", "bulb_full"], cwd);
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(cwd.join("report/policy.json")).unwrap()).unwrap();

@@ -242,18 +242,22 @@ impl Manifest {
 /// `cotrain` dataset, positive, a benchmark task's own (its simulator runs at them),
 /// and the same as in the task's other datasets. The error names the field.
 fn check_timing(datasets: &[ManifestEntry], i: usize) -> std::result::Result<(), String> {
-    let timing = |e: &ManifestEntry| [e.control_hz.map(|v| v as usize), e.actions_per_chunk];
+    // Each timing field: its name, its value in an entry, the benchmark task's.
+    type Field = (&'static str, fn(&ManifestEntry) -> Option<usize>, fn(Task) -> usize);
+    const TIMING: [Field; 2] = [
+        ("control_hz", |e| e.control_hz.map(|v| v as usize), |t| t.control_hz() as usize),
+        ("actions_per_chunk", |e| e.actions_per_chunk, Task::actions_per_chunk),
+    ];
     let d = &datasets[i];
-    let own = d.task.as_deref().and_then(Task::from_name).map(|t| [t.control_hz() as usize, t.actions_per_chunk()]);
-    for (k, field) in ["control_hz", "actions_per_chunk"].into_iter().enumerate() {
-        let Some(value) = timing(d)[k] else { continue };
+    for (field, of, benchmark) in TIMING {
+        let Some(value) = of(d) else { continue };
         if d.role != Role::Cotrain {
             return Err(format!("{field}: only a cotrain dataset's task has one"));
         }
         if value == 0 {
             return Err(format!("{field}: must be at least 1"));
         }
-        if let Some(own) = own.map(|own| own[k]).filter(|&own| own != value) {
+        if let Some(own) = d.task.as_deref().and_then(Task::from_name).map(benchmark).filter(|&own| own != value) {
             return Err(format!(
                 "{field} {value}: {} is a benchmark task, whose {field} is {own}; give your task another name",
                 d.task.as_deref().unwrap_or_default()
@@ -261,7 +265,7 @@ fn check_timing(datasets: &[ManifestEntry], i: usize) -> std::result::Result<(),
         }
         let same_task = datasets[..i].iter().enumerate().filter(|(_, e)| e.role == Role::Cotrain && e.task == d.task);
         for (j, e) in same_task {
-            if let Some(theirs) = timing(e)[k].filter(|&theirs| theirs != value) {
+            if let Some(theirs) = of(e).filter(|&theirs| theirs != value) {
                 return Err(format!("{field} {value}: datasets[{j}], of the same task, gives {theirs}"));
             }
         }

@@ -82,21 +82,22 @@ impl Task {
             name: self.name().to_string(),
             control_hz: self.control_hz(),
             actions_per_chunk: self.actions_per_chunk(),
-            action: ActionSpace::of(&self.action_names()),
+            action: self.action_space(),
+        }
+    }
+
+    /// What its actions command: the four fingertips for the light bulb, the index
+    /// fingertip and the wrist otherwise.
+    pub fn action_space(self) -> ActionSpace {
+        match self {
+            Task::LightBulb => ActionSpace::Fingertips(Finger::ALL.to_vec()),
+            _ => ActionSpace::IndexAndWrist,
         }
     }
 
     /// Names of the action dimensions.
     pub fn action_names(self) -> Vec<String> {
-        match self {
-            Task::LightBulb => ["thumb", "index", "middle", "ring"]
-                .iter()
-                .flat_map(|f| ["x", "y", "z"].map(|a| format!("{f}.pos.{a}")))
-                .collect(),
-            _ => ["index.pos.x", "index.pos.y", "index.pos.z", "wrist.rotvec.x", "wrist.rotvec.y", "wrist.rotvec.z"]
-                .map(String::from)
-                .to_vec(),
-        }
+        self.action_space().names()
     }
 }
 
@@ -168,19 +169,24 @@ pub enum ActionSpace {
 impl ActionSpace {
     /// The space that action dimensions named `names` span.
     pub fn of(names: &[String]) -> ActionSpace {
-        let position = |f: Finger| ["x", "y", "z"].map(|a| format!("{f}.pos.{a}"));
-        let wrist = ["x", "y", "z"].map(|a| format!("wrist.rotvec.{a}"));
-        if names.len() == 6 && names[..3] == position(Finger::Index) && names[3..] == wrist {
+        if *names == ActionSpace::IndexAndWrist.names() {
             return ActionSpace::IndexAndWrist;
         }
         let fingers: Vec<Finger> =
-            names.chunks(3).map_while(|axes| Finger::ALL.into_iter().find(|&f| axes == position(f))).collect();
+            names.chunks(3).map_while(|axes| Finger::ALL.into_iter().find(|&f| *axes == position_names(f))).collect();
         let distinct = fingers.iter().enumerate().all(|(i, f)| !fingers[..i].contains(f));
         if !names.is_empty() && fingers.len() * 3 == names.len() && distinct {
             ActionSpace::Fingertips(fingers)
         } else {
             ActionSpace::Other
         }
+    }
+
+    /// The names of the action dimensions it spans, in order (none for
+    /// [`ActionSpace::Other`], whose names are the recording's).
+    pub fn names(&self) -> Vec<String> {
+        let wrist = self.has_wrist().then(|| ["x", "y", "z"].map(|a| format!("wrist.rotvec.{a}")));
+        self.fingers().iter().flat_map(|&f| position_names(f)).chain(wrist.into_iter().flatten()).collect()
     }
 
     /// Whether the actions carry the wrist rotation.
@@ -203,6 +209,11 @@ impl ActionSpace {
     pub fn allows_relative(&self) -> bool {
         *self != ActionSpace::Other
     }
+}
+
+/// A fingertip's position action names, `<finger>.pos.{x,y,z}`.
+fn position_names(finger: Finger) -> [String; 3] {
+    ["x", "y", "z"].map(|a| format!("{finger}.pos.{a}"))
 }
 
 #[cfg(test)]
@@ -228,6 +239,16 @@ mod tests {
             assert_eq!(ActionSpace::of(&names(other)), ActionSpace::Other, "{other:?}");
         }
         assert!(!ActionSpace::Other.allows_relative() && ActionSpace::Other.fingers().is_empty());
+        // The names on disk (SPEC 1.6), and back.
+        let wrist_tasks =
+            ["index.pos.x", "index.pos.y", "index.pos.z", "wrist.rotvec.x", "wrist.rotvec.y", "wrist.rotvec.z"];
+        assert_eq!(Task::Insertion.action_names(), names(&wrist_tasks));
+        let bulb = Task::LightBulb.action_names();
+        assert_eq!((bulb.len(), &bulb[0][..], &bulb[11][..]), (12, "thumb.pos.x", "ring.pos.z"));
+        for task in Task::ALL {
+            assert_eq!(ActionSpace::of(&task.action_names()), task.action_space(), "{task}");
+        }
+        assert!(ActionSpace::Other.names().is_empty());
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! `rollouts`, `successes`, `success_rate`; `averages.<variant>` with the mean
 //! success rate over the co-training tasks' objects (Tables 1-2; the light bulb,
 //! learned from human data alone, is Table 3 and not averaged in), overall and per
-//! category. Evaluations of other
+//! category, each with its 95 % interval ([`wilson_95`]). Evaluations of other
 //! (task, variant) pairs already in the file are kept, so variants can be
 //! evaluated one at a time.
 //!
@@ -32,8 +32,14 @@ use crate::plot::{HUMAN, ROBOT, THIRD, TimePanel, timeseries};
 pub struct VariantAverage {
     /// Over every evaluated object of every co-training task.
     pub success_rate: f64,
+    /// Its 95 % interval, `[low, high]` ([`wilson_95`] over [`Self::rollouts`]).
+    #[serde(default)]
+    pub ci95: [f64; 2],
     /// Per category, over the objects of that category.
     pub by_category: BTreeMap<ObjectCategory, f64>,
+    /// Per category, the 95 % interval of its rate.
+    #[serde(default)]
+    pub by_category_ci95: BTreeMap<ObjectCategory, [f64; 2]>,
     /// Rollouts behind these figures.
     pub rollouts: usize,
     /// Each trained policy's mean success rate over objects (one entry per
@@ -90,23 +96,25 @@ impl PolicyReport {
             if results.is_empty() {
                 continue;
             }
-            let mean = |rs: &[&ObjectResult]| rs.iter().map(|r| r.success_rate).sum::<f64>() / rs.len().max(1) as f64;
-            let by_category = ObjectCategory::ALL
+            let categories: BTreeMap<ObjectCategory, (f64, usize)> = ObjectCategory::ALL
                 .into_iter()
                 .filter_map(|c| {
-                    let rs: Vec<_> = results.iter().copied().filter(|r| r.category == c).collect();
-                    (!rs.is_empty()).then(|| (c, mean(&rs)))
+                    let rs: Vec<&ObjectResult> = results.iter().copied().filter(|r| r.category == c).collect();
+                    (!rs.is_empty()).then(|| (c, mean_rate(rs)))
                 })
                 .collect();
-            let rollouts = results.iter().map(|r| r.rollouts).sum();
+            let by_category = categories.iter().map(|(&c, &(rate, _))| (c, rate)).collect();
+            let by_category_ci95 = categories.iter().map(|(&c, &(rate, n))| (c, wilson_95(rate, n))).collect();
+            let (success_rate, rollouts) = mean_rate(results.iter().copied());
             let per_policy = (self.policies.iter())
                 .filter(|(task, _)| !is_human_only(task))
                 .filter_map(|(_, t)| t.get(&variant))
                 .flatten()
                 .copied()
                 .collect();
-            self.averages
-                .insert(variant, VariantAverage { success_rate: mean(&results), by_category, rollouts, per_policy });
+            let ci95 = wilson_95(success_rate, rollouts);
+            let average = VariantAverage { success_rate, ci95, by_category, by_category_ci95, rollouts, per_policy };
+            self.averages.insert(variant, average);
         }
     }
 
@@ -129,22 +137,51 @@ fn pct(rate: f64) -> String {
     format!("{:.0} %", 100.0 * rate)
 }
 
-/// A mean success rate, with the spread of the per-policy averages when several
-/// policies were trained.
-fn average_cell(rate: f64, per_policy: &[f64]) -> String {
+/// The 95 % Wilson score interval `[low, high]` of a success rate `rate` measured
+/// over `n` rollouts (`[0, 1]` for none). It treats the rollouts as independent;
+/// the spread between training seeds is reported beside it.
+pub fn wilson_95(rate: f64, n: usize) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    const Z: f64 = 1.959_963_984_540_054;
+    let (n, z2) = (n as f64, Z * Z);
+    let centre = (rate + z2 / (2.0 * n)) / (1.0 + z2 / n);
+    let half = Z * (rate * (1.0 - rate) / n + z2 / (4.0 * n * n)).sqrt() / (1.0 + z2 / n);
+    // At a rate of 0 or 1 the near bound is exactly that rate.
+    let low = if rate <= 0.0 { 0.0 } else { (centre - half).max(0.0) };
+    let high = if rate >= 1.0 { 1.0 } else { (centre + half).min(1.0) };
+    [low, high]
+}
+
+/// The mean success rate over `results` (objects) and the rollouts behind it.
+fn mean_rate<'a>(results: impl IntoIterator<Item = &'a ObjectResult>) -> (f64, usize) {
+    let (sum, objects, rollouts) =
+        results.into_iter().fold((0.0, 0usize, 0), |(sum, k, n), r| (sum + r.success_rate, k + 1, n + r.rollouts));
+    (sum / objects.max(1) as f64, rollouts)
+}
+
+/// A rate with its 95 % interval: `40 % (17-69)`.
+fn rate_cell((rate, n): (f64, usize)) -> String {
+    let [low, high] = wilson_95(rate, n);
+    format!("{} ({:.0}-{:.0})", pct(rate), 100.0 * low, 100.0 * high)
+}
+
+/// A mean success rate with its interval, and the spread of the per-policy
+/// averages when several policies were trained.
+fn average_cell(rate: (f64, usize), per_policy: &[f64]) -> String {
     let n = per_policy.len();
     if n < 2 {
-        return pct(rate);
+        return rate_cell(rate);
     }
     let mean = per_policy.iter().sum::<f64>() / n as f64;
     let std = (per_policy.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
-    format!("{} (± {:.0} over {n} policies)", pct(rate), 100.0 * std)
+    format!("{}, ± {:.0} over {n} policies", rate_cell(rate), 100.0 * std)
 }
 
-/// The mean success rate over `objects`.
-fn object_mean(objects: Option<&BTreeMap<String, ObjectResult>>) -> f64 {
-    let rs: Vec<f64> = objects.map(|o| o.values().map(|r| r.success_rate).collect()).unwrap_or_default();
-    rs.iter().sum::<f64>() / rs.len().max(1) as f64
+/// The mean success rate over `objects` and its rollouts.
+fn object_mean(objects: Option<&BTreeMap<String, ObjectResult>>) -> (f64, usize) {
+    mean_rate(objects.into_iter().flat_map(|o| o.values()))
 }
 
 fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
@@ -159,10 +196,9 @@ fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
         format!("| {first} | {} |\n|---|{}\n", names.join(" | "), "---:|".repeat(names.len()))
     };
     let category_rate = |objects: Option<&BTreeMap<String, ObjectResult>>, category| {
-        let rs: Vec<f64> = objects
-            .map(|o| o.values().filter(|r| r.category == category).map(|r| r.success_rate).collect())
-            .unwrap_or_default();
-        if rs.is_empty() { "–".into() } else { pct(rs.iter().sum::<f64>() / rs.len() as f64) }
+        let rs: Vec<&ObjectResult> =
+            objects.map(|o| o.values().filter(|r| r.category == category).collect()).unwrap_or_default();
+        if rs.is_empty() { "–".into() } else { rate_cell(mean_rate(rs)) }
     };
     let mut s = String::from("# Policies: closed-loop success in the benchmark\n\n");
     let cotrain: Vec<_> = report.cotrain_tasks().collect();
@@ -170,7 +206,9 @@ fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
         let _ = writeln!(
             s,
             "Success rate over rollouts per object (robot hand, skin sensor model, the task's control rate and \
-             actions per chunk), averaged over the objects of each category (layout of the paper's Tables 1-2).\n"
+             actions per chunk), averaged over the objects of each category (layout of the paper's Tables 1-2), \
+             with its 95 % Wilson interval over the rollouts of every training seed pooled (which treats rollouts \
+             as independent); ± is the spread of the per-policy averages over training seeds.\n"
         );
         s.push_str(&header("task / objects"));
     }
@@ -191,20 +229,17 @@ fn markdown(report: &PolicyReport, plots: &[PathBuf]) -> String {
             })
             .collect();
         if with_reference {
-            cells.push(pct(object_mean(report.reference.get(task))));
+            cells.push(rate_cell(object_mean(report.reference.get(task))));
         }
         let _ = writeln!(s, "| **{task} / average over objects** | {} |", cells.join(" | "));
     }
     if cotrain.len() > 1 {
-        let mut cells: Vec<String> =
-            variants.iter().map(|v| report.averages.get(v).map_or("–".into(), |a| pct(a.success_rate))).collect();
+        let mut cells: Vec<String> = (variants.iter())
+            .map(|v| report.averages.get(v).map_or("–".into(), |a| rate_cell((a.success_rate, a.rollouts))))
+            .collect();
         if with_reference {
-            let rs: Vec<f64> = (report.reference.iter())
-                .filter(|(task, _)| !is_human_only(task))
-                .flat_map(|(_, o)| o.values())
-                .map(|r| r.success_rate)
-                .collect();
-            cells.push(pct(rs.iter().sum::<f64>() / rs.len().max(1) as f64));
+            let rs = (report.reference.iter()).filter(|(task, _)| !is_human_only(task)).flat_map(|(_, o)| o.values());
+            cells.push(rate_cell(mean_rate(rs)));
         }
         let _ = writeln!(s, "| **all tasks, average over objects** | {} |", cells.join(" | "));
     }
@@ -246,7 +281,8 @@ fn light_bulb_table(s: &mut String, report: &PolicyReport) {
         let _ = writeln!(
             s,
             "## {task}: human demonstrations only, zero robot data (paper Table 3)\n\n\
-             Success rate over the rollouts (robot hand, skin sensor model, 30 Hz, 12 actions per chunk).\n\n\
+             Success rate over the rollouts (robot hand, skin sensor model, 30 Hz, 12 actions per chunk), \
+             with its 95 % Wilson interval.\n\n\
              | | {} |\n|---|{}",
             PAPER_LIGHT_BULB.map(|(v, _)| v.label()).join(" | "),
             "---:|".repeat(PAPER_LIGHT_BULB.len())
@@ -263,8 +299,11 @@ fn light_bulb_table(s: &mut String, report: &PolicyReport) {
         let _ = writeln!(s, "| success rate (ours) | {} |", ours.join(" | "));
         let _ = writeln!(s, "| success rate (paper) | {} |", paper.join(" | "));
         if let Some(reference) = report.reference.get(task) {
-            let _ =
-                writeln!(s, "\nScripted robot demonstrator in the same loop: {}.", pct(object_mean(Some(reference))));
+            let _ = writeln!(
+                s,
+                "\nScripted robot demonstrator in the same loop: {}.",
+                rate_cell(object_mean(Some(reference)))
+            );
         }
         s.push('\n');
     }
@@ -471,10 +510,29 @@ mod tests {
         let avg = &report.averages[&Variant::Full];
         assert!((avg.success_rate - 0.5).abs() < 1e-12 && avg.per_policy == vec![0.5, 0.5]);
         assert_eq!(avg.by_category[&ObjectCategory::UnseenByBoth], 0.1);
+        // 2 of 20 unseen rollouts; 20 of 40 overall.
+        let close = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 5e-4 && (a[1] - b[1]).abs() < 5e-4;
+        assert!(close(avg.by_category_ci95[&ObjectCategory::UnseenByBoth], [0.027866, 0.301034]), "{avg:?}");
+        assert!(close(avg.ci95, [0.3520, 0.6480]), "{avg:?}");
         report.insert(&[eval(Variant::Full, [0, 0])]);
         assert_eq!(report.tasks["pivoting"][&Variant::Full]["cheezit"].rollouts, 10);
         assert_eq!(report.averages[&Variant::RobotOnly].rollouts, 20);
         let text = serde_json::to_string(&report).unwrap();
         assert_eq!(serde_json::from_str::<PolicyReport>(&text).unwrap(), report);
+    }
+
+    #[test]
+    fn wilson_intervals_match_the_textbook_values() {
+        let close = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 5e-4 && (a[1] - b[1]).abs() < 5e-4;
+        // 0, 5 and 10 successes of 10; 27 of 30.
+        assert!(close(wilson_95(0.0, 10), [0.0, 0.2775]));
+        assert!(close(wilson_95(0.5, 10), [0.2366, 0.7634]));
+        assert!(close(wilson_95(1.0, 10), [0.7225, 1.0]));
+        assert!(close(wilson_95(0.9, 30), [0.7438, 0.9654]));
+        assert_eq!(wilson_95(0.3, 0), [0.0, 1.0]);
+        let mut report = PolicyReport::default();
+        report.insert(&[eval(Variant::Full, [10, 0])]);
+        let md = markdown(&report, &[]);
+        assert!(md.contains("| **pivoting / average over objects** | 50 % (30-70) |"), "{md}");
     }
 }

@@ -28,10 +28,10 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::Parser;
+use tactalign_data::lerobot::read_spec;
 use tactalign_data::lock::OutputLock;
 use tactalign_data::manifest::{MANIFEST, Manifest, Role};
 use tactalign_data::recording::Embodiment;
-use tactalign_data::task::Task;
 use tactalign_sim::hardware::HardwareVariant;
 use tactalign_sim::synth::{Preset, SynthConfig};
 
@@ -258,9 +258,11 @@ fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &P
     // Policy runs: rolled out in the benchmark (`true`) or measured open loop.
     let mut policies: Vec<(PathBuf, bool)> = Vec::new();
     for task in tasks {
-        let benchmark = Task::from_name(task).is_some();
         let recording = |e| find(manifest, data, Role::Cotrain, e, Some(task));
         let Some(human) = recording(Embodiment::Human) else { continue };
+        // Rolled out when it is a benchmark task by name and spec, as `eval-policy` decides.
+        let action_names = read_spec(&human)?.action_names;
+        let benchmark = manifest.task_spec(task, &action_names).benchmark().is_some();
         let robot = recording(Embodiment::Robot);
         let latents = |tag: &str| lat.join(format!("cotrain_{task}_{tag}.safetensors"));
         let (h, r, g) = (latents("human"), latents("robot"), latents("human_aligned"));
@@ -514,7 +516,10 @@ pub fn pipeline_command(w: &mut impl Write, args: &PipelineArgs) -> anyhow::Resu
 
 #[cfg(test)]
 mod tests {
+    use tactalign_data::lerobot::{WriteOptions, write_dataset};
     use tactalign_data::manifest::ManifestEntry;
+    use tactalign_data::recording::{Dataset, DatasetSpec, SensorLayout};
+    use tactalign_data::task::Task;
 
     use super::*;
 
@@ -525,7 +530,10 @@ mod tests {
             role,
             embodiment,
             task: task.map(Into::into),
-            path: format!("{role}_{embodiment}"),
+            path: match task {
+                Some(task) => format!("{role}_{task}_{embodiment}"),
+                None => format!("{role}_{embodiment}"),
+            },
             episodes: None,
             frames: None,
             control_hz: None,
@@ -541,11 +549,14 @@ mod tests {
             entry(Role::Cotrain, Embodiment::Robot, Some("pivoting")),
         ]);
         datasets.push(entry(Role::Cotrain, Embodiment::Human, Some("light_bulb")));
-        // A lab's own task: trained as the others, measured open loop.
-        datasets.extend([
-            entry(Role::Cotrain, Embodiment::Human, Some("pour")),
-            entry(Role::Cotrain, Embodiment::Robot, Some("pour")),
-        ]);
+        // A lab's own tasks, one under a benchmark task's name: trained as the
+        // others, measured open loop.
+        for task in ["pour", "insertion"] {
+            datasets.extend([
+                entry(Role::Cotrain, Embodiment::Human, Some(task)),
+                entry(Role::Cotrain, Embodiment::Robot, Some(task)),
+            ]);
+        }
         let manifest = Manifest {
             format_version: 1,
             preset: Some("tiny".into()),
@@ -564,7 +575,16 @@ mod tests {
             policies: true,
             jobs: 2,
         };
-        let list = stages(&args, Path::new("run"), &manifest).unwrap_or_default();
+        // The stages read the human co-training recordings' action names: write
+        // them, empty; the lab's tasks command joints.
+        let data = tempfile::tempdir().unwrap();
+        for d in manifest.datasets.iter().filter(|d| d.role == Role::Cotrain && d.embodiment == Embodiment::Human) {
+            let task = d.task.as_deref().and_then(Task::from_name).filter(|&t| t != Task::Insertion);
+            let action_names = task.map_or_else(|| vec!["joint.0".to_string()], Task::action_names);
+            let spec = DatasetSpec { embodiment: d.embodiment, fps: 30, sensor: SensorLayout::glove(), action_names };
+            write_dataset(&Dataset::new(spec).unwrap(), &data.path().join(&d.path), &WriteOptions::default()).unwrap();
+        }
+        let list = stages(&args, data.path(), &manifest).unwrap();
         let name = |st: &Stage| format!("{} {}", st.args[0], st.output.display());
         let deps = dependencies(&list);
         list.iter().zip(deps).map(|(st, d)| (name(st), d.into_iter().map(|i| name(&list[i])).collect())).collect()
@@ -592,7 +612,7 @@ mod tests {
     #[test]
     fn each_stage_waits_for_the_stages_it_reads_and_no_others() {
         let w = waits();
-        assert_eq!(w.len(), 32, "{w:#?}");
+        assert_eq!(w.len(), 39, "{w:#?}");
         let (human, robot) =
             ("train-encoder run/encoder_human/checkpoints/last", "train-encoder run/encoder_robot/checkpoints/last");
         let (h_lat, r_lat) =
@@ -617,8 +637,10 @@ mod tests {
         let bulb_aligned = "align run/latents/cotrain_light_bulb_human_aligned.safetensors";
         assert_eq!(of(&w, &bulb("full")), [bulb_aligned, robot]);
         assert_eq!(of(&w, "eval-policy run/report/policy.json").len(), 7, "{w:#?}");
-        let pour = ["full", "no_alignment", "no_tactile", "robot_only"]
-            .map(|variant| format!("train-policy run/policy_pour_{variant}/checkpoints/last"));
-        assert_eq!(of(&w, "eval-policy run/report/open_loop.json"), pour, "{w:#?}");
+        let lab = ["insertion", "pour"].map(|task| {
+            ["full", "no_alignment", "no_tactile", "robot_only"]
+                .map(|variant| format!("train-policy run/policy_{task}_{variant}/checkpoints/last"))
+        });
+        assert_eq!(of(&w, "eval-policy run/report/open_loop.json"), lab.concat(), "{w:#?}");
     }
 }

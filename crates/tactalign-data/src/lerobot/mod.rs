@@ -13,7 +13,7 @@ pub mod schema;
 mod stats;
 mod write;
 
-pub use read::{TIMESTAMP_TOLERANCE_S, read_dataset, read_info, read_task_names};
+pub use read::{TIMESTAMP_TOLERANCE_S, read_dataset, read_info, read_spec, read_task_names};
 pub use schema::{FeatureInfo, InfoJson, TactalignInfo};
 pub use stats::{FeatureStats, StatsAccumulator};
 pub use write::{WriteOptions, feature_schema, write_dataset};

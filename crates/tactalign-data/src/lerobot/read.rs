@@ -47,8 +47,14 @@ pub fn read_info(dir: &Path) -> Result<InfoJson> {
     Ok(info)
 }
 
-/// Reads the dataset at `dir`.
-pub fn read_dataset(dir: &Path) -> Result<Dataset> {
+/// Reads and checks the spec of the dataset at `dir` (embodiment, frame rate,
+/// sensor, action names) from `meta/info.json` alone, without its frames.
+pub fn read_spec(dir: &Path) -> Result<DatasetSpec> {
+    read_info_and_spec(dir).map(|(_, spec)| spec)
+}
+
+/// `meta/info.json` and the spec it declares, each feature's width checked.
+fn read_info_and_spec(dir: &Path) -> Result<(InfoJson, DatasetSpec)> {
     let info = read_info(dir)?;
     let info_path = dir.join(INFO_PATH);
     let Some(ours) = info.tactalign.clone() else {
@@ -62,7 +68,21 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
             path: info_path,
         });
     }
-    let invalid_info = |err: DataError| match err {
+    ours.sensor.validate().map_err(|err| invalid_info(dir, err))?;
+    let action = feature(&info, keys::ACTION, None, &info_path)?;
+    let action_dim = action.shape.first().copied().unwrap_or(0);
+    let action_names = action.names.clone().unwrap_or_else(|| (0..action_dim).map(|i| format!("action_{i}")).collect());
+    let spec = DatasetSpec { embodiment: ours.embodiment, fps: info.fps, sensor: ours.sensor, action_names };
+    spec.validate().map_err(|err| invalid_info(dir, err))?;
+    for (key, width) in widths(&spec) {
+        feature(&info, key, Some(width), &info_path)?;
+    }
+    Ok((info, spec))
+}
+
+/// A spec's shape error as an error of `meta/info.json`'s `tactalign` block.
+fn invalid_info(dir: &Path, err: DataError) -> DataError {
+    match err {
         DataError::Shape { field, reason } => DataError::Invalid {
             field: format!("tactalign.{field}"),
             reason,
@@ -70,25 +90,26 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
             path: dir.join(INFO_PATH),
         },
         other => other,
-    };
-    ours.sensor.validate().map_err(invalid_info)?;
-    let action = feature(&info, keys::ACTION, None, &info_path)?;
-    let action_dim = action.shape.first().copied().unwrap_or(0);
-    let action_names = action.names.clone().unwrap_or_else(|| (0..action_dim).map(|i| format!("action_{i}")).collect());
-    let spec = DatasetSpec { embodiment: ours.embodiment, fps: info.fps, sensor: ours.sensor, action_names };
-    spec.validate().map_err(invalid_info)?;
-    let widths = [
+    }
+}
+
+/// The frame features and their widths (floats per frame) that `spec` declares.
+fn widths(spec: &DatasetSpec) -> [(&'static str, usize); 6] {
+    [
         (keys::TACTILE, spec.sensor.tactile_dim()),
         (keys::FINGERTIP_POS, spec.fingertip_dim()),
         (keys::WRIST_POSE, POSE_DIM),
         (keys::OBJECT_POSE, POSE_DIM),
         (keys::FORCE, spec.fingertip_dim()),
         (keys::ACTION, spec.action_dim()),
-    ];
-    for (key, width) in widths {
-        feature(&info, key, Some(width), &info_path)?;
-    }
+    ]
+}
 
+/// Reads the dataset at `dir`.
+pub fn read_dataset(dir: &Path) -> Result<Dataset> {
+    let (info, spec) = read_info_and_spec(dir)?;
+    let info_path = dir.join(INFO_PATH);
+    let widths = widths(&spec);
     let tasks = read_tasks(dir, info.total_tasks)?;
     let episodes = read_episodes(dir, &tasks, info.total_episodes)?;
     if episodes.len() != info.total_episodes {
@@ -101,7 +122,7 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
         });
     }
 
-    let mut dataset = Dataset::new(spec.clone()).map_err(invalid_info)?;
+    let mut dataset = Dataset::new(spec.clone()).map_err(|err| invalid_info(dir, err))?;
     // Data files are decoded a few at a time in parallel, in the order episodes use them.
     let mut keys: Vec<(usize, usize)> = episodes.iter().map(|r| (r.chunk, r.file)).collect();
     keys.dedup();

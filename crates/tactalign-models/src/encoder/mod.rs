@@ -147,6 +147,27 @@ pub fn resume_spec(run: &Path) -> Result<EncoderSpec> {
     Ok(spec)
 }
 
+/// The spec of the first recording the encoder at `path` (anything
+/// [`Encoder::load`] takes) was trained on: the frame rate and sensor layout of
+/// the embodiment it encodes, for a policy of a task without demonstrations of
+/// that embodiment. Only the recording's `meta/info.json` is read.
+pub fn recording_spec(path: &Path) -> Result<DatasetSpec> {
+    let dir = checkpoint::resolve_pretrained(path)?;
+    let config = dir.join(CONFIG_FILE);
+    let spec: EncoderSpec = read_json(&config)?;
+    let Some(first) = spec.datasets.first() else {
+        return Err(ModelError::Input {
+            reason: "datasets: the encoder names no recording, so its sensor's frame rate is unknown".into(),
+            path: config,
+        });
+    };
+    let recording = crate::fs::resolve_recorded(first, &checkpoint::run_of(&dir));
+    tactalign_data::lerobot::read_spec(&recording).map_err(|err| ModelError::Input {
+        reason: format!("datasets[0] ({}), whose frame rate and sensor the policy needs: {err}", first.display()),
+        path: config,
+    })
+}
+
 /// A trained encoder, ready for inference.
 #[derive(Debug)]
 pub struct Encoder {

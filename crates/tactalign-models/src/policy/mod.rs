@@ -165,11 +165,14 @@ pub struct PolicySpec {
     /// ([`crate::fs::relative_to`]; an earlier build recorded it as given), so that
     /// the run can be moved with it: [`Policy::robot_encoder`] resolves it.
     pub robot_encoder: Option<PathBuf>,
-    /// The robot's sensor layout (post-processing at run time).
+    /// The robot's sensor layout (post-processing at run time), found as
+    /// [`Self::robot_fps`] is; `None`, the benchmark's skin, for a policy without
+    /// touch of a task without robot demonstrations.
     pub robot_sensor: Option<SensorLayout>,
-    /// The frame rate the robot's observations arrive at, fps: its demonstrations'
-    /// (the benchmark robot's 100 for a task without them, and in an earlier
-    /// build's checkpoints).
+    /// The frame rate the robot's observations arrive at, fps: its demonstrations',
+    /// for a task without them the robot encoder's recordings' (the benchmark
+    /// robot's 100 for a policy without touch there, and in an earlier build's
+    /// checkpoints).
     #[serde(default = "benchmark_robot_fps")]
     pub robot_fps: u32,
     /// Inputs: datasets and latents files, relative to the run directory (an
@@ -399,6 +402,22 @@ pub fn train_policy(
         .map(PathBuf::from)
         .or_else(|| inputs.robot_encoder.filter(|_| latent_dim > 0).map(Path::to_path_buf))
         .map(|encoder| crate::fs::relative_to(&encoder, run));
+    // The robot's frame rate and sensor: its demonstrations', or for a tactile policy
+    // of a task without them, those of the recordings its encoder learnt from.
+    let robot_recording = match (inputs.robot, inputs.robot_encoder) {
+        (Some(r), _) => Some(r.dataset.spec().clone()),
+        (None, Some(encoder)) if latent_dim > 0 => {
+            let recording = crate::encoder::recording_spec(encoder)?;
+            if recording.embodiment != Embodiment::Robot {
+                return Err(ModelError::Input {
+                    reason: format!("this is the {} encoder; a policy reads the robot's", recording.embodiment),
+                    path: encoder.into(),
+                });
+            }
+            Some(recording)
+        }
+        (None, _) => None,
+    };
     let spec = PolicySpec {
         task: task.clone(),
         variant,
@@ -409,8 +428,8 @@ pub fn train_policy(
         wrist_shift: human.shift.to_array(),
         human_pace: human.pace,
         robot_encoder,
-        robot_sensor: inputs.robot.map(|r| r.dataset.spec().sensor.clone()),
-        robot_fps: inputs.robot.map_or_else(benchmark_robot_fps, |r| r.dataset.spec().fps),
+        robot_sensor: robot_recording.as_ref().map(|r| r.sensor.clone()),
+        robot_fps: robot_recording.as_ref().map_or_else(benchmark_robot_fps, |r| r.fps),
         inputs: paths,
         samples: counts,
         policy: cfg.clone(),
