@@ -73,7 +73,7 @@ impl Task {
     /// Whether the action and the policy's proprioception carry the wrist (the
     /// light bulb's wrist stays still; paper App. "H2R Policy -- Lightbulb Screwing").
     pub fn has_wrist(self) -> bool {
-        self != Task::LightBulb
+        self.action_space().has_wrist()
     }
 
     /// Its [`TaskSpec`].
