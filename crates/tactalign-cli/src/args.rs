@@ -107,6 +107,11 @@ pub(crate) enum Command {
         /// Also train the four policy variants per task and roll them out.
         #[arg(long)]
         policies: bool,
+        /// Training seeds per policy variant with `--policies` (0, 1, ...): seed 0
+        /// trains into `OUT/policy_<task>_<variant>`, seed S into
+        /// `OUT/policy_<task>_<variant>_seed<S>`; the rollouts pool them.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=100))]
+        policy_seeds: u64,
         /// At most this many stages run side by side, each as its own process
         /// printing into `OUT/logs/` and starting once the stages it reads have
         /// ended (1: one after another, in this process) [default: 2, or 1 on a

@@ -29,11 +29,12 @@ fn run(cli: Cli, w: &mut impl Write) -> anyhow::Result<()> {
         commands::OUTSIDE_DATASETS.store(true, std::sync::atomic::Ordering::Relaxed);
     }
     match cli.command {
-        Command::Pipeline { preset, out, data, seed, oracle, no_oracle, hardware, policies, jobs } => {
+        Command::Pipeline { preset, out, data, seed, oracle, no_oracle, hardware, policies, policy_seeds, jobs } => {
             let oracle = !no_oracle && (oracle || data.is_none());
             let cores = std::thread::available_parallelism().map_or(1, usize::from);
             let jobs = jobs.map_or(cores.min(2), |j| usize::try_from(j).unwrap_or(usize::MAX));
-            let args = pipeline::PipelineArgs { preset, out, data, seed, oracle, hardware, policies, jobs };
+            let args =
+                pipeline::PipelineArgs { preset, out, data, seed, oracle, hardware, policies, policy_seeds, jobs };
             pipeline::pipeline_command(w, &args)
         }
         Command::Info { dir, json } => data::print_summary(w, &dir, json),

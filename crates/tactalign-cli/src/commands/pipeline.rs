@@ -56,9 +56,17 @@ pub struct PipelineArgs {
     pub hardware: HardwareVariant,
     /// Also the policies and their rollouts.
     pub policies: bool,
+    /// Training seeds per policy variant (at least 1).
+    pub policy_seeds: u64,
     /// Stages run side by side at most (1: one after another, in this process).
     pub jobs: usize,
 }
+
+/// Euler steps through the flow for the co-training glove latents. Policies trained
+/// on them match the flow's own 100 steps on pivoting, insertion and lid closing and
+/// seat the light bulb more often (docs/results.md, "The few-step path"), in seconds
+/// instead of minutes.
+const COTRAIN_EULER_STEPS: &str = "4";
 
 /// One stage: the `tactalign` arguments, the output that marks it done, and
 /// what it reads of earlier stages.
@@ -274,9 +282,8 @@ fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &P
                     .reading(&[&encoder]),
             );
         }
-        list.push(
-            stage(g.clone(), &["align", "--flow", s(flow), "--latents", s(&h), "--out", s(&g)]).reading(&[flow, &h]),
-        );
+        let align = ["align", "--flow", s(flow), "--latents", s(&h), "--steps", COTRAIN_EULER_STEPS, "--out", s(&g)];
+        list.push(stage(g.clone(), &align).reading(&[flow, &h]));
         // The robot's touch: its latents, or (no robot demonstrations) its encoder.
         let robot_touch: Vec<(&str, &Path)> = match robot {
             Some(_) => vec![("--robot-latents", &r)],
@@ -289,13 +296,19 @@ fn policy_stages(args: &PipelineArgs, data: &Path, manifest: &Manifest, flow: &P
             variants.insert(0, ("robot_only", robot_touch.clone()));
         }
         for (variant, inputs) in variants {
-            let run = out.join(format!("policy_{task}_{variant}"));
-            let mut a = vec!["train-policy", "--data", s(data), "--task", task, "--variant", variant];
-            a.extend(inputs.iter().flat_map(|&(flag, path)| [flag, s(path)]));
-            a.extend(["--preset", p, "--out", s(&run)]);
             let reads: Vec<&Path> = inputs.iter().map(|&(_, path)| path).collect();
-            list.push(training(&run, &a).reading(&reads));
-            policies.push((run, benchmark));
+            for seed in 0..args.policy_seeds {
+                let run = match seed {
+                    0 => out.join(format!("policy_{task}_{variant}")),
+                    _ => out.join(format!("policy_{task}_{variant}_seed{seed}")),
+                };
+                let seed = seed.to_string();
+                let mut a = vec!["train-policy", "--data", s(data), "--task", task, "--variant", variant];
+                a.extend(inputs.iter().flat_map(|&(flag, path)| [flag, s(path)]));
+                a.extend(["--preset", p, "--seed", &seed, "--out", s(&run)]);
+                list.push(training(&run, &a).reading(&reads));
+                policies.push((run, benchmark));
+            }
         }
     }
     let report = out.join("report");
@@ -523,9 +536,9 @@ mod tests {
 
     use super::*;
 
-    /// What each stage of a benchmark run with policies waits for, as
-    /// `command output` lines.
-    fn waits() -> Vec<(String, Vec<String>)> {
+    /// The stages of a benchmark run with policies of `policy_seeds` training
+    /// seeds each, and a lab's two tasks beside the benchmark's.
+    fn planned(policy_seeds: u64) -> Vec<Stage> {
         let entry = |role: Role, embodiment, task: Option<&str>| ManifestEntry {
             role,
             embodiment,
@@ -573,6 +586,7 @@ mod tests {
             oracle: true,
             hardware: HardwareVariant::Standard,
             policies: true,
+            policy_seeds,
             jobs: 2,
         };
         // The stages read the human co-training recordings' action names: write
@@ -584,7 +598,12 @@ mod tests {
             let spec = DatasetSpec { embodiment: d.embodiment, fps: 30, sensor: SensorLayout::glove(), action_names };
             write_dataset(&Dataset::new(spec).unwrap(), &data.path().join(&d.path), &WriteOptions::default()).unwrap();
         }
-        let list = stages(&args, data.path(), &manifest).unwrap();
+        stages(&args, data.path(), &manifest).unwrap()
+    }
+
+    /// What each stage of [`planned`]`(1)` waits for, as `command output` lines.
+    fn waits() -> Vec<(String, Vec<String>)> {
+        let list = planned(1);
         let name = |st: &Stage| format!("{} {}", st.args[0], st.output.display());
         let deps = dependencies(&list);
         list.iter().zip(deps).map(|(st, d)| (name(st), d.into_iter().map(|i| name(&list[i])).collect())).collect()
@@ -642,5 +661,25 @@ mod tests {
                 .map(|variant| format!("train-policy run/policy_{task}_{variant}/checkpoints/last"))
         });
         assert_eq!(of(&w, "eval-policy run/report/open_loop.json"), lab.concat(), "{w:#?}");
+    }
+
+    #[test]
+    fn each_training_seed_trains_its_own_run_and_the_rollouts_pool_them() {
+        let one = planned(1);
+        let three = planned(3);
+        let training = |list: &[Stage]| list.iter().filter(|st| st.args[0] == "train-policy").count();
+        assert_eq!((training(&one), training(&three)), (15, 45));
+        assert_eq!(three.len(), one.len() + 30);
+        let run = Path::new("run/policy_pivoting_full_seed2");
+        let st = three.iter().find(|st| st.output.starts_with(run)).expect("seed 2 of the full pivoting policy");
+        let seed = st.args.iter().position(|a| a == "--seed").map(|i| st.args[i + 1].as_str());
+        assert_eq!(seed, Some("2"));
+        let rollouts = three.iter().find(|st| st.output == Path::new("run/report/policy.json")).unwrap();
+        assert_eq!(rollouts.args.iter().filter(|a| *a == "--policy").count(), 21);
+        assert!(rollouts.reads.iter().any(|r| r == run));
+        // The co-training glove latents go through the few-step path.
+        let aligned = Path::new("run/latents/cotrain_pivoting_human_aligned.safetensors");
+        let align = three.iter().find(|st| st.output == aligned).unwrap();
+        assert!(align.args.windows(2).any(|a| a == ["--steps", COTRAIN_EULER_STEPS]), "{:?}", align.args);
     }
 }
