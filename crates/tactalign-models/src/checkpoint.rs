@@ -255,6 +255,42 @@ fn point_last_at(_parent: &Path, _name: &str) -> Result<()> {
     compile_error!("checkpoint links need a unix file system");
 }
 
+/// Refuses to resume from a checkpoint whose `config.json` (`saved`, at `config`)
+/// differs from the config this run would write (`now`), naming the fields that
+/// differ as dotted paths (`policy.steps`, `robot_sensor`).
+pub fn check_resumable<T: Serialize + PartialEq>(saved: &T, now: &T, config: &Path) -> Result<()> {
+    if saved == now {
+        return Ok(());
+    }
+    let fields = match (serde_json::to_value(saved), serde_json::to_value(now)) {
+        (Ok(saved), Ok(now)) => differing_fields(&saved, &now, ""),
+        _ => Vec::new(),
+    };
+    let fields = if fields.is_empty() { "its values".to_string() } else { fields.join(", ") };
+    Err(ModelError::Input {
+        reason: format!(
+            "this run's inputs or config differ from the checkpoint's in {fields}; resume with the same ones, \
+             or train into a new --out"
+        ),
+        path: config.into(),
+    })
+}
+
+/// The dotted paths at which two JSON values differ, walking down objects.
+fn differing_fields(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> Vec<String> {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Object(a), Value::Object(b)) => {
+            let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+            let field = |k: &str| if at.is_empty() { k.to_string() } else { format!("{at}.{k}") };
+            let value = |o: &'_ serde_json::Map<String, Value>, k: &str| o.get(k).cloned().unwrap_or(Value::Null);
+            keys.into_iter().flat_map(|k| differing_fields(&value(a, k), &value(b, k), &field(k))).collect()
+        }
+        _ if a == b => Vec::new(),
+        _ => vec![at.to_string()],
+    }
+}
+
 fn record_err(err: impl std::fmt::Display, path: &Path) -> ModelError {
     ModelError::Record { reason: err.to_string(), path: path.into() }
 }
@@ -275,6 +311,18 @@ mod tests {
             .zip(&bytes)
             .map(|((name, v), b)| (name.clone(), TensorView::new(Dtype::F32, vec![v.len()], b).unwrap()));
         safetensors::serialize(views, None).unwrap()
+    }
+
+    #[test]
+    fn a_resume_with_another_config_names_the_fields_that_differ() {
+        let saved = serde_json::json!({"robot_sensor": null, "policy": {"steps": 2000, "lr": 1e-4}, "fps": 100});
+        let now =
+            serde_json::json!({"robot_sensor": {"fingers": 4}, "policy": {"steps": 6000, "lr": 1e-4}, "fps": 100});
+        let config = Path::new("run/checkpoints/002000/pretrained_model/config.json");
+        assert!(check_resumable(&saved, &saved, config).is_ok());
+        let err = check_resumable(&saved, &now, config).unwrap_err().to_string();
+        assert!(err.contains("differ from the checkpoint's in policy.steps, robot_sensor;"), "{err}");
+        assert!(err.ends_with("(run/checkpoints/002000/pretrained_model/config.json)"), "{err}");
     }
 
     proptest! {

@@ -441,17 +441,13 @@ pub fn train_policy(
                 path: run.into(),
             })?
             .1;
-        let mut saved: PolicySpec = read_json(&dir.join(checkpoint::PRETRAINED_DIR).join(CONFIG_FILE))?;
+        let config = dir.join(checkpoint::PRETRAINED_DIR).join(CONFIG_FILE);
+        let mut saved: PolicySpec = read_json(&config)?;
         // Paths an earlier build recorded as given, as this one records them.
         let now = |p: &PathBuf| crate::fs::relative_to(&crate::fs::resolve_recorded(p, run), run);
         saved.inputs = saved.inputs.iter().map(now).collect();
         saved.robot_encoder = saved.robot_encoder.as_ref().map(now);
-        if saved != spec {
-            return Err(ModelError::Input {
-                reason: "the inputs or config differ from the checkpoint's config.json; resume with those".into(),
-                path: run.into(),
-            });
-        }
+        checkpoint::check_resumable(&saved, &spec, &config)?;
     }
     let json_err = |source| ModelError::Json { source, path: run.into() };
     let artifacts = Artifacts {
