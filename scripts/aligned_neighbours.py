@@ -10,11 +10,17 @@ does), separately for windows without and with ground-truth contact force:
 - point by point: the median distance from a robot latent to its nearest other
   robot latent, and from an aligned glove latent to its nearest robot latent
   (queries up to 5,000 per set, against a disjoint reference of up to 30,000
-  robot latents).
+  robot latents);
+- the tail: the 99th percentile of |R|, of |g(H)| and of g(H)'s jump between
+  consecutive frames of one fingertip.
 
     tactalign align --flow RUN/flow --latents RUN/latents/alignment_human.safetensors \\
         --out RUN/latents/alignment_aligned.safetensors
     python scripts/aligned_neighbours.py RUN       # needs numpy, pyarrow, safetensors
+
+`--glove cotrain_light_bulb_human --aligned FILE` measures a co-training set's glove
+latents instead (`RUN/latents/<glove>.safetensors`, with its dataset `RUN/<glove>`),
+and `--robot cotrain_pivoting_robot` measures them against another robot set.
 """
 
 import argparse
@@ -55,23 +61,30 @@ def nearest(queries: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return np.concatenate(out)
 
 
+def p99_norm(x: np.ndarray) -> float:
+    """The 99th percentile of the rows' Euclidean norms."""
+    return float(np.percentile(np.linalg.norm(x, axis=1), 99))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("run", type=Path, help="a `tactalign pipeline` run directory")
     parser.add_argument("--aligned", type=Path, help="aligned glove latents (default: RUN/latents/alignment_aligned.safetensors)")
+    parser.add_argument("--glove", default="alignment_human", help="the glove latents' name (default: alignment_human)")
+    parser.add_argument("--robot", default="alignment_robot", help="the robot latents' name (default: alignment_robot)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    human = load_latents(args.run / "latents" / "alignment_human.safetensors")
-    robot = load_latents(args.run / "latents" / "alignment_robot.safetensors")
+    human = load_latents(args.run / "latents" / f"{args.glove}.safetensors")
+    robot = load_latents(args.run / "latents" / f"{args.robot}.safetensors")
     aligned = load_latents(args.aligned or args.run / "latents" / "alignment_aligned.safetensors")["latents"]
     if aligned.shape != human["latents"].shape:
         raise SystemExit(f"aligned latents {aligned.shape} do not match the glove latents {human['latents'].shape}")
     r = robot["latents"].astype(np.float64)
     mean, std = r.mean(0), np.maximum(r.std(0), 1e-6)
     r, g = (r - mean) / std, (aligned.astype(np.float64) - mean) / std
-    f_robot = force_norms(args.run / "alignment_robot", robot)
-    f_human = force_norms(args.run / "alignment_human", human)
+    f_robot = force_norms(args.run / args.robot, robot)
+    f_human = force_norms(args.run / args.glove, human)
 
     rng = np.random.default_rng(args.seed)
     print("windows      | robot   glove | centroid offset  R rms radius | nearest robot: from R  from g(H)")
@@ -89,6 +102,14 @@ def main() -> None:
         radius = np.sqrt(((rs - centre) ** 2).sum(1).mean())
         from_r, from_g = np.median(nearest(queries, reference)), np.median(nearest(g_queries, reference))
         print(f"{name:12} | {len(rs):7} {len(gs):6} | {offset:15.3f} {radius:13.3f} | {from_r:21.3f} {from_g:10.3f}")
+
+    # The tail: how long the latents get, and how far g(H) jumps between consecutive
+    # frames of one fingertip in one episode.
+    order = np.lexsort((human["frame_index"], human["fingertip"], human["episode_index"]))
+    ep, tip, gg = human["episode_index"][order], human["fingertip"][order], g[order]
+    same = (ep[1:] == ep[:-1]) & (tip[1:] == tip[:-1])
+    jump = (gg[1:] - gg[:-1])[same]
+    print(f"99th percentile: |R| {p99_norm(r):.1f}, |g(H)| {p99_norm(g):.1f}, g(H) frame to frame {p99_norm(jump):.1f}")
 
 
 if __name__ == "__main__":
