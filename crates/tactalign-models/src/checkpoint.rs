@@ -255,6 +255,14 @@ fn point_last_at(_parent: &Path, _name: &str) -> Result<()> {
     compile_error!("checkpoint links need a unix file system");
 }
 
+/// The `config.json` of `run`'s last checkpoint, to resume from.
+pub fn last_config(run: &Path) -> Result<PathBuf> {
+    let Some((_, dir)) = last_checkpoint(run)? else {
+        return Err(ModelError::Input { reason: "nothing to resume: no checkpoints/last".into(), path: run.into() });
+    };
+    Ok(dir.join(PRETRAINED_DIR).join(CONFIG_FILE))
+}
+
 /// Refuses to resume from a checkpoint whose `config.json` (`saved`, at `config`)
 /// differs from the config this run would write (`now`), naming the fields that
 /// differ as dotted paths (`policy.steps`, `robot_sensor`).
@@ -283,8 +291,8 @@ fn differing_fields(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> V
         (Value::Object(a), Value::Object(b)) => {
             let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
             let field = |k: &str| if at.is_empty() { k.to_string() } else { format!("{at}.{k}") };
-            let value = |o: &'_ serde_json::Map<String, Value>, k: &str| o.get(k).cloned().unwrap_or(Value::Null);
-            keys.into_iter().flat_map(|k| differing_fields(&value(a, k), &value(b, k), &field(k))).collect()
+            let (a, b) = (|k: &str| a.get(k).unwrap_or(&Value::Null), |k: &str| b.get(k).unwrap_or(&Value::Null));
+            keys.into_iter().flat_map(|k| differing_fields(a(k), b(k), &field(k))).collect()
         }
         _ if a == b => Vec::new(),
         _ => vec![at.to_string()],

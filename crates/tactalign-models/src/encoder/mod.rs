@@ -114,7 +114,7 @@ pub fn train_encoder(
     if resume {
         let mut saved = resume_spec(run)?;
         saved.datasets = saved.datasets.iter().map(|d| crate::fs::relative_to(d, run)).collect();
-        checkpoint::check_resumable(&saved, &spec, &last_config(run)?)?;
+        checkpoint::check_resumable(&saved, &spec, &checkpoint::last_config(run)?)?;
     }
     let artifacts = Artifacts {
         config: serde_json::to_value(&spec).map_err(|source| ModelError::Json { source, path: run.into() })?,
@@ -134,17 +134,9 @@ pub fn train_encoder(
 /// The spec in the last checkpoint of `run`, to resume it with: its recordings
 /// where they lie now, seen from the current directory.
 pub fn resume_spec(run: &Path) -> Result<EncoderSpec> {
-    let mut spec: EncoderSpec = read_json(&last_config(run)?)?;
+    let mut spec: EncoderSpec = read_json(&checkpoint::last_config(run)?)?;
     spec.datasets = spec.datasets.iter().map(|d| crate::fs::resolve_recorded(d, run)).collect();
     Ok(spec)
-}
-
-/// The `config.json` of `run`'s last checkpoint.
-fn last_config(run: &Path) -> Result<PathBuf> {
-    let Some((_, dir)) = checkpoint::last_checkpoint(run)? else {
-        return Err(ModelError::Input { reason: "nothing to resume: no checkpoints/last".into(), path: run.into() });
-    };
-    Ok(dir.join(checkpoint::PRETRAINED_DIR).join(CONFIG_FILE))
 }
 
 /// The spec of the first recording the encoder at `path` (anything

@@ -435,13 +435,7 @@ pub fn train_policy(
         policy: cfg.clone(),
     };
     if resume {
-        let dir = checkpoint::last_checkpoint(run)?
-            .ok_or_else(|| ModelError::Input {
-                reason: "nothing to resume: no checkpoints/last".into(),
-                path: run.into(),
-            })?
-            .1;
-        let config = dir.join(checkpoint::PRETRAINED_DIR).join(CONFIG_FILE);
+        let config = checkpoint::last_config(run)?;
         let mut saved: PolicySpec = read_json(&config)?;
         // Paths an earlier build recorded as given, as this one records them.
         let now = |p: &PathBuf| crate::fs::relative_to(&crate::fs::resolve_recorded(p, run), run);
